@@ -4,8 +4,9 @@ In one process, side by side and interleaved: a full landing (``simulate(cfg, CO
 config) and ``record_landing`` of that landing to an .rrd file (default stride, 3D every 10
 steps; plots every step; also at strides 50 and 1), repeated ``--runs`` times. Reported as
 medians; the ratio is recording / landing, against both the landing's own ``wall_time`` (the stepping, as the CLI
-reports it) and the whole ``simulate`` call (model build and initial state included). The
-recording is split into its MuJoCo kinematics replay and the rest (rerun encoding and writing).
+reports it) and the whole ``simulate`` call (model build and initial state included). Two floors
+are timed beside them: a recording stream to a file with nothing in it, and the same with only
+the landing blueprint, which is rerun's fixed cost per recording before any data.
 The one-off cost of importing rerun in a fresh process is measured separately (subprocesses),
 since it is paid once per process, not per landing.
 
@@ -54,7 +55,15 @@ def run(runs: int = 9, condition: str = "cond1") -> str:
         # Warm-up: first rerun import and first recording stream are one-off costs.
         result = simulate(cfg, condition)
         record.record_landing(cfg, result, path)
-        stepping, whole, recording, kinematics, stride50, stride1 = [], [], [], [], [], []
+        rr = record._rerun()
+
+        def empty(blueprint):
+            rec = rr.RecordingStream(record.APPLICATION_ID, send_properties=False)
+            rec.save(Path(tmp) / "empty.rrd",
+                     default_blueprint=record._landing_blueprint(rr.blueprint, cfg) if blueprint else None)
+            rec.disconnect()
+
+        stepping, whole, recording, floor, floor_blueprint, stride50, stride1 = [], [], [], [], [], [], []
         for _ in range(runs):
             start = time.perf_counter()
             result = simulate(cfg, condition)
@@ -63,10 +72,12 @@ def run(runs: int = 9, condition: str = "cond1") -> str:
             start = time.perf_counter()
             record.record_landing(cfg, result, path)
             recording.append(time.perf_counter() - start)
-            frames = record.frame_indices(len(result.trajectory.time), record.DEFAULT_STRIDE)
             start = time.perf_counter()
-            record.hard_point_positions(cfg, result, frames)
-            kinematics.append(time.perf_counter() - start)
+            empty(blueprint=False)
+            floor.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            empty(blueprint=True)
+            floor_blueprint.append(time.perf_counter() - start)
             start = time.perf_counter()
             record.record_landing(cfg, result, Path(tmp) / "stride50.rrd", stride=50)
             stride50.append(time.perf_counter() - start)
@@ -82,7 +93,8 @@ def run(runs: int = 9, condition: str = "cond1") -> str:
     with_rerun = _import_time("import rlv_mujoco.landing, rerun, rerun.blueprint", 5)
 
     med = {k: float(np.median(v)) for k, v in (("stepping", stepping), ("whole", whole),
-                                                 ("recording", recording), ("kinematics", kinematics),
+                                                 ("recording", recording), ("floor", floor),
+                                                 ("floor_blueprint", floor_blueprint),
                                                  ("stride50", stride50), ("stride1", stride1))}
     machine = f"{platform.machine()}, {os.cpu_count()} cores"
     date = subprocess.run(["date"], capture_output=True, text=True).stdout.strip()
@@ -92,7 +104,9 @@ def run(runs: int = 9, condition: str = "cond1") -> str:
         f"Machine: {machine} (`uname -m`: {platform.machine()}, `nproc`: {os.cpu_count()}); {date}.",
         f"Reference config, {condition}, 1 s landing at dt = 2e-4 s ({steps} states); {runs} interleaved runs,",
         "medians. Recording = `record_landing(cfg, result, path)`: 20 time series at every step,",
-        f"3D scene every {record.DEFAULT_STRIDE} steps ({len(frames)} frames), written to a local .rrd.",
+        f"3D scene every {record.DEFAULT_STRIDE} steps ({len(record.frame_indices(steps, record.DEFAULT_STRIDE))} frames), "
+        "written to a local .rrd. The leg positions come from the landing itself (MuJoCo's site",
+        "positions, recorded by the stepping), so a recording does no kinematics of its own.",
         "",
         "| quantity | median | ratio to landing stepping | ratio to whole simulate() |",
         "|---|---:|---:|---:|",
@@ -100,8 +114,10 @@ def run(runs: int = 9, condition: str = "cond1") -> str:
         f"| landing, whole `simulate()` call | {med['whole'] * 1e3:.1f} ms | | 1 |",
         f"| **record_landing (stride {record.DEFAULT_STRIDE})** | **{med['recording'] * 1e3:.1f} ms** | "
         f"**{med['recording'] / med['stepping']:.1%}** | **{med['recording'] / med['whole']:.1%}** |",
-        f"| of which MuJoCo kinematics replay | {med['kinematics'] * 1e3:.1f} ms | "
-        f"{med['kinematics'] / med['stepping']:.1%} | {med['kinematics'] / med['whole']:.1%} |",
+        f"| floor: an empty recording (stream, file, close) | {med['floor'] * 1e3:.1f} ms | "
+        f"{med['floor'] / med['stepping']:.1%} | {med['floor'] / med['whole']:.1%} |",
+        f"| floor: an empty recording with the landing blueprint | {med['floor_blueprint'] * 1e3:.1f} ms | "
+        f"{med['floor_blueprint'] / med['stepping']:.1%} | {med['floor_blueprint'] / med['whole']:.1%} |",
         f"| record_landing, stride 50 | {med['stride50'] * 1e3:.1f} ms | "
         f"{med['stride50'] / med['stepping']:.1%} | {med['stride50'] / med['whole']:.1%} |",
         f"| record_landing, stride 1 (every step in 3D) | {med['stride1'] * 1e3:.1f} ms | "

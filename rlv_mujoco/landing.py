@@ -61,6 +61,7 @@ class Trajectory:
     clearance: np.ndarray     # (n,) rim-to-ground distance along the normal
     tilt_deg: np.ndarray      # (n,) axis angle from its initial direction
     ground_normal: np.ndarray  # (3,)
+    hard_points: np.ndarray   # (n, 3, legs, 3) world A, B, C of each leg (MuJoCo's site positions)
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         return {k: v for k, v in self.__dict__.items() if isinstance(v, np.ndarray)}
@@ -206,9 +207,13 @@ def _installed_callbacks(control, act_bias, warnings: list[str]):
 
 
 class _Stepper:
-    """The per-step force laws and per-step recording, as MuJoCo callbacks."""
+    """The per-step force laws and per-step recording, as MuJoCo callbacks.
 
-    def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int):
+    With ``hard_points`` the world positions of every leg's A, B and C are recorded too (for
+    the 3D scene of a recording).
+    """
+
+    def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int, hard_points: bool = False):
         legs = cfg.vehicle.legs
         self.lock_length = geometry(cfg).l_max
         self.damper = forces.scalar_damper_law(cfg.damper)
@@ -228,6 +233,8 @@ class _Stepper:
         self.strut = array("d")
         self.contact_force = array("d")
         self.distance = array("d")
+        self.hard_sites = list(vm.sites_a + vm.sites_b + vm.sites_c) if hard_points else None
+        self.hard_points = array("d")
         self.current = [0.0] * legs
         self.contact_dissipated = 0.0
         self.fromto = [np.zeros(6) for _ in range(legs)]
@@ -255,6 +262,8 @@ class _Stepper:
         qpos, qvel, ten_length, ten_velocity, site_xpos, cvel_view = self.views
         self.qpos.extend(qpos.tolist())
         self.qvel.extend(qvel.tolist())
+        if self.hard_sites is not None:
+            self.hard_points.extend(site_xpos[self.hard_sites].ravel().tolist())
         lengths = ten_length.tolist()
         rates = ten_velocity.tolist()
         self.length.extend(lengths)
@@ -312,6 +321,8 @@ class _Stepper:
     def arrays(self) -> dict[str, np.ndarray]:
         widths = {"qpos": (self.nq,), "qvel": (self.nv,), "length": (self.legs,), "rate": (self.legs,),
                   "strut": (self.legs,), "distance": (self.legs,), "contact_force": (self.legs, 3)}
+        if self.hard_sites is not None:
+            widths["hard_points"] = (3, self.legs, 3)
         return {name: np.frombuffer(getattr(self, name), float).reshape(-1, *shape) for name, shape in widths.items()}
 
 
@@ -330,10 +341,11 @@ class _NativeState(ctypes.Structure):
             "v_dynamic", "dt", "dist_max")]
         + [(name, ctypes.c_int) for name in ("nq", "nv", "steps", "k", "root", "ground", "touching")]
         + [(name, ctypes.c_int * 4) for name in ("pads", "shells", "sites_c")]
-        + [("act_leg", ctypes.c_int * 64), ("geom_distance", ctypes.c_void_p)]
+        + [("act_leg", ctypes.c_int * 64), ("hard_sites", ctypes.c_int * 12), ("geom_distance", ctypes.c_void_p)]
         + [(name, ctypes.c_void_p) for name in (
             "qpos", "qvel", "ten_length", "ten_velocity", "site_xpos", "cvel", "subtree_com", "xfrc",
-            "rec_qpos", "rec_qvel", "rec_length", "rec_rate", "rec_strut", "rec_distance", "rec_contact")]
+            "rec_qpos", "rec_qvel", "rec_length", "rec_rate", "rec_strut", "rec_distance", "rec_contact",
+            "rec_sites")]
         + [("current", ctypes.c_double * 4), ("contact_dissipated", ctypes.c_double)]
     )
 
@@ -360,7 +372,7 @@ def _native_library():
 class _NativeStepper:
     """_Stepper's laws and records, run by native/laws.c: same interface for simulate()."""
 
-    def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int):
+    def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int, hard_points: bool = False):
         lib, geom_distance = _native_library()
         self.lib, self.legs, self.steps = lib, cfg.vehicle.legs, steps
         d, c = cfg.damper, cfg.contact
@@ -390,8 +402,12 @@ class _NativeStepper:
             "rate": np.zeros((n, 4)), "strut": np.zeros((n, 4)), "distance": np.zeros((n, 4)),
             "contact_force": np.zeros((n, 4, 3)),
         }
+        s.hard_sites[:] = vm.sites_a + vm.sites_b + vm.sites_c
+        if hard_points:
+            self.records["hard_points"] = np.zeros((n, 3, 4, 3))
         for name, buffer in self.records.items():
-            setattr(s, "rec_" + name.replace("contact_force", "contact"), buffer.ctypes.data)
+            field = {"contact_force": "contact", "hard_points": "sites"}.get(name, name)
+            setattr(s, "rec_" + field, buffer.ctypes.data)
 
     def bind(self, data: mujoco.MjData) -> None:
         s = self.state
@@ -457,7 +473,7 @@ def simulate(
     data = initial_state(vm, cfg, cond)
     sim_time = float(duration if duration is not None else cond.duration)
     steps = int(round(sim_time / timestep))
-    stepper = (_NativeStepper if native else _Stepper)(vm, cfg, cond, steps)
+    stepper = (_NativeStepper if native else _Stepper)(vm, cfg, cond, steps, hard_points=record)
     stepper.bind(data)
 
     kinetic0, potential0 = _mechanical_energy(model, data)
@@ -546,6 +562,7 @@ def simulate(
             clearance=clearance,
             tilt_deg=tilt,
             ground_normal=vm.ground_normal,
+            hard_points=rec["hard_points"],
         )
     return LandingResult(
         condition=condition,

@@ -3,9 +3,9 @@
 A landing recording holds the 3D scene (body cylinder moving with the body pose, each leg's
 pillar A->C and shell B->C, the footpads, the ground patch, the CG) and the time series (CG
 acceleration, strut force and stroke per leg, rim clearance, tilt) on a ``time`` timeline in
-seconds. The world positions of A, B and C are replayed from the recorded ``qpos`` through
-MuJoCo's own kinematics on the same model the landing ran on, so what the viewer shows is what
-was simulated. Whole trajectories go in as columns (``send_columns``), one call per entity.
+seconds. The world positions of A, B and C are MuJoCo's own site positions, recorded at every
+step of the landing (``Trajectory.hard_points``), so what the viewer shows is what was simulated.
+Whole trajectories go in as columns (``send_columns``), one call per entity.
 
 rerun is imported inside the functions: the rest of the package (and a DOE worker) never pays
 for it. ``RERUN=off`` in the environment disables recording: the functions then write nothing.
@@ -21,14 +21,13 @@ import sys
 import tempfile
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from .config import Config
 from .errors import GeometryError, RlvError, writable_file
 from .geometry import geometry, pillar_length, shell_end
 from .landing import LandingResult
-from .vehicle import build
+from .vehicle import condition_ground_normal
 
 APPLICATION_ID = "rlv_mujoco"
 # Simulation steps per 3D frame: 2 ms at the default timestep, so the ~20 ms impact peak spans
@@ -41,6 +40,7 @@ LEG_COLORS = np.array(
     dtype=np.uint8,
 )
 _LINE_RADIUS = 0.05  # m, drawn radius of pillars and shells
+_YELLOW = [255, 215, 0]
 
 
 def _rerun():
@@ -84,31 +84,6 @@ def frame_indices(n: int, stride: int) -> np.ndarray:
     if frames[-1] != n - 1:
         frames = np.append(frames, n - 1)
     return frames
-
-
-def hard_point_positions(cfg: Config, result: LandingResult, frames: np.ndarray) -> dict[str, np.ndarray]:
-    """World positions of A, B, C (each ``(len(frames), legs, 3)``) replayed through MuJoCo.
-
-    The model is rebuilt from the config and the landing's condition (so a sloped ground gets
-    its own model, as in the run) and ``mj_kinematics`` is applied to each recorded ``qpos``.
-    """
-    vm = build(cfg, cfg.condition(result.condition))
-    data = mujoco.MjData(vm.model)
-    qpos = result.trajectory.qpos[frames]
-    if qpos.shape[1] != vm.model.nq:
-        raise RlvError(
-            f"the trajectory has {qpos.shape[1]} coordinates per state but the model of this "
-            f"config has {vm.model.nq}: record the landing with the config it was simulated with"
-        )
-    sites = np.array(vm.sites_a + vm.sites_b + vm.sites_c)
-    out = np.empty((len(frames), len(sites), 3))
-    model, state, site_xpos = vm.model, data.qpos, data.site_xpos  # views, fetched once
-    for j, row in enumerate(qpos):
-        state[:] = row
-        mujoco.mj_kinematics(model, data)
-        out[j] = site_xpos[sites]
-    legs = len(vm.sites_a)
-    return {"A": out[:, :legs], "B": out[:, legs : 2 * legs], "C": out[:, 2 * legs :]}
 
 
 def _landing_blueprint(rrb, cfg: Config):
@@ -195,55 +170,53 @@ def record_landing(cfg: Config, result: LandingResult, path, stride: int = DEFAU
         raise RlvError("the landing result has no trajectory: simulate it with record=True")
     if not isinstance(stride, (int, np.integer)) or stride < 1:
         raise RlvError(f"stride must be a positive whole number of steps, got {stride!r}")
+    legs = cfg.vehicle.legs
+    if traj.hard_points.shape[1:] != (3, legs, 3):
+        raise RlvError(
+            f"the trajectory carries {traj.hard_points.shape[2]} legs but the config has {legs}: "
+            "record the landing with the config it was simulated with"
+        )
     path = writable_file(path)
     if not recording_enabled():
         return path
     rr = _rerun()
-    rrb = rr.blueprint
     rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
-    rec.save(path, default_blueprint=_landing_blueprint(rrb, cfg))
+    rec.save(path, default_blueprint=_landing_blueprint(rr.blueprint, cfg))
     try:
-        _send_landing(rr, rec, cfg, result, stride)
+        _send_scene(rr, rec, cfg, result.condition)
+        _send_trajectory(rr, rec, result, stride, legs)
     finally:
         rec.disconnect()
     return path
 
 
-def _send_landing(rr, rec, cfg: Config, result: LandingResult, stride: int) -> None:
-    traj = result.trajectory
-    n, legs = traj.stroke.shape
-    rec.send_recording_name(f"landing {result.condition}")
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rec.log("summary", rr.TextDocument(_summary_markdown(result), media_type="text/markdown"), static=True)
-    _log_ground(rr, rec, np.asarray(traj.ground_normal, float))
+def _strips(rr, starts: np.ndarray, ends: np.ndarray):
+    """Two-point line strips start -> end as one Arrow array (rerun's numpy path loops in Python)."""
+    import pyarrow as pa
 
-    # Time series, every step; one entity per plot, one series per leg or component.
-    times = _time_index(rr, traj.time)
-    accel = traj.accel
+    kind = rr.components.LineStrip3DBatch._ARROW_DATATYPE
+    points = np.stack([starts, ends], axis=-2).astype(np.float32).ravel()
+    flat = pa.FixedSizeListArray.from_arrays(pa.array(points), type=kind.value_type)
+    return pa.ListArray.from_arrays(pa.array(np.arange(0, len(points) // 3 + 1, 2, dtype=np.int32)), flat, type=kind)
+
+
+def _send_scene(rr, rec, cfg: Config, condition: str) -> None:
+    """What the config and the condition fix: axes, ground, hull, CG, and the plots' and legs' styles."""
+    legs = cfg.vehicle.legs
+    rec.send_recording_name(f"landing {condition}")
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    _log_ground(rr, rec, condition_ground_normal(cfg.condition(condition)))
     leg_names = [f"leg {i}" for i in range(legs)]
     leg_colors = [_leg_color(i) for i in range(legs)]
-    yellow = [255, 215, 0]
-    series = {
-        "plots/acceleration": (np.column_stack([np.linalg.norm(accel, axis=1), accel]),
-                               ["|a|", "a_x", "a_y", "a_z"], [yellow, [228, 26, 28], [77, 175, 74], [55, 126, 184]]),
-        "plots/strut_force": (traj.strut_force, leg_names, leg_colors),
-        "plots/stroke": (traj.stroke, leg_names, leg_colors),
-        "plots/clearance": (traj.clearance, ["clearance"], [yellow]),
-        "plots/tilt": (traj.tilt_deg, ["tilt"], [yellow]),
-    }
-    for entity, (values, names, colors) in series.items():
+    # One entity per plot, one series per leg or component.
+    for entity, names, colors in (
+        ("plots/acceleration", ["|a|", "a_x", "a_y", "a_z"], [_YELLOW, [228, 26, 28], [77, 175, 74], [55, 126, 184]]),
+        ("plots/strut_force", leg_names, leg_colors),
+        ("plots/stroke", leg_names, leg_colors),
+        ("plots/clearance", ["clearance"], [_YELLOW]),
+        ("plots/tilt", ["tilt"], [_YELLOW]),
+    ):
         rec.log(entity, rr.SeriesLines(names=names, colors=colors), static=True)
-        rec.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=values))
-
-    # 3D scene, every stride steps.
-    frames = frame_indices(n, stride)
-    frame_times = _time_index(rr, traj.time[frames])
-    qpos = traj.qpos[frames]
-    rec.send_columns(
-        "world/vehicle",
-        indexes=frame_times,
-        columns=rr.Transform3D.columns(translation=qpos[:, 0:3], quaternion=qpos[:, [4, 5, 6, 3]]),
-    )
     veh = cfg.vehicle
     # Body frame origin at the CG: the cylinder runs from the bottom plane to twice the CG height.
     rec.log(
@@ -253,28 +226,49 @@ def _send_landing(rr, rec, cfg: Config, result: LandingResult, stride: int) -> N
                        fill_mode=rr.components.FillMode.TransparentFillMajorWireframe),
         static=True,
     )
-    rec.log("world/vehicle/cg", rr.Points3D([[0, 0, 0]], radii=0.12, colors=yellow, labels="CG"),
-            static=True)
-    rec.log("world/cg_path", rr.LineStrips3D([traj.qpos[:, 0:3]], radii=rr.Radius.ui_points(1.0),
-                                             colors=yellow), static=True)
-
+    rec.log("world/vehicle/cg", rr.Points3D([[0, 0, 0]], radii=0.12, colors=_YELLOW, labels="CG"), static=True)
     # Legs: one entity per part, instance i = leg i in every frame.
-    points = hard_point_positions(cfg, result, frames)
-    per_frame = np.full(len(frames), legs)
-    for part, start, radius, colors in (
-        ("pillars", points["A"], _LINE_RADIUS, leg_colors),
-        ("shells", points["B"], 0.8 * _LINE_RADIUS, [[70, 80, 100]] * legs),
-    ):
-        strips = np.stack([start, points["C"]], axis=2).reshape(-1, 2, 3)  # (frames*legs, 2, 3)
-        rec.log(f"world/legs/{part}", rr.LineStrips3D.from_fields(radii=[radius] * legs, colors=colors),
-                static=True)
-        rec.send_columns(f"world/legs/{part}", indexes=frame_times,
-                         columns=rr.LineStrips3D.columns(strips=strips).partition(per_frame))
+    rec.log("world/legs/pillars", rr.LineStrips3D.from_fields(radii=[_LINE_RADIUS] * legs, colors=leg_colors),
+            static=True)
+    rec.log("world/legs/shells", rr.LineStrips3D.from_fields(radii=[0.8 * _LINE_RADIUS] * legs,
+                                                            colors=[[70, 80, 100]] * legs), static=True)
     rec.log("world/legs/pads", rr.Points3D.from_fields(radii=[cfg.leg.pad_radius] * legs,
                                                        colors=[[205, 128, 50]] * legs,
                                                        labels=leg_names, show_labels=False), static=True)
+
+
+def _send_trajectory(rr, rec, result: LandingResult, stride: int, legs: int) -> None:
+    """The landing's responses, its time series at every step and its 3D frames every ``stride``."""
+    traj = result.trajectory
+    rec.log("summary", rr.TextDocument(_summary_markdown(result), media_type="text/markdown"), static=True)
+    times = _time_index(rr, traj.time)
+    accel = traj.accel
+    for entity, values in (
+        ("plots/acceleration", np.column_stack([np.linalg.norm(accel, axis=1), accel])),
+        ("plots/strut_force", traj.strut_force),
+        ("plots/stroke", traj.stroke),
+        ("plots/clearance", traj.clearance),
+        ("plots/tilt", traj.tilt_deg),
+    ):
+        rec.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=values))
+
+    frames = frame_indices(len(traj.time), stride)
+    frame_times = _time_index(rr, traj.time[frames])
+    qpos = traj.qpos[frames]
+    rec.send_columns(
+        "world/vehicle",
+        indexes=frame_times,
+        columns=rr.Transform3D.columns(translation=qpos[:, 0:3], quaternion=qpos[:, [4, 5, 6, 3]]),
+    )
+    rec.log("world/cg_path", rr.LineStrips3D([qpos[:, 0:3]], radii=rr.Radius.ui_points(1.0), colors=_YELLOW),
+            static=True)
+    a, b, c = (traj.hard_points[frames, j] for j in range(3))  # (frames, legs, 3) each
+    per_frame = np.full(len(frames), legs)
+    for part, start in (("pillars", a), ("shells", b)):
+        column = rr.LineStrips3D.columns(strips=_strips(rr, start, c)).partition(per_frame)
+        rec.send_columns(f"world/legs/{part}", indexes=frame_times, columns=column)
     rec.send_columns("world/legs/pads", indexes=frame_times,
-                     columns=rr.Points3D.columns(positions=points["C"].reshape(-1, 3)).partition(per_frame))
+                     columns=rr.Points3D.columns(positions=c.reshape(-1, 3)).partition(per_frame))
 
 
 # --- deploy sequence -------------------------------------------------------------------------
@@ -467,6 +461,6 @@ def open_viewer(path, startup_wait: float = 2.0) -> subprocess.Popen:
 
 
 __all__ = [
-    "record_landing", "record_deploy", "open_viewer", "hard_point_positions", "frame_indices",
+    "record_landing", "record_deploy", "open_viewer", "frame_indices",
     "deploy_angles", "has_display", "recording_enabled",
 ]

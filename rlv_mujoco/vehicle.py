@@ -85,10 +85,11 @@ class VehicleModel:
         return self.spec.to_xml()
 
 
-def _ground_slope(cond: Condition | None) -> tuple[float, float]:
+def condition_ground_normal(cond: Condition | None) -> np.ndarray:
+    """World unit normal of the ground plane in a condition (a drop test lands on level ground)."""
     if cond is None or cond.is_drop:
-        return 0.0, 0.0
-    return cond.slope_deg, cond.slope_heading_deg
+        return ground_normal(0.0, 0.0)
+    return ground_normal(cond.slope_deg, cond.slope_heading_deg)
 
 
 def build_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP) -> mujoco.MjSpec:
@@ -105,8 +106,7 @@ def build_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIM
     # A diverging run must stop with an error, not be reset silently to the initial pose.
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 
-    slope, heading = _ground_slope(cond)
-    normal = ground_normal(slope, heading)
+    normal = condition_ground_normal(cond)
     if cfg.ground.kind == "hfield":
         # Rough ground (terrain.py): the height map, tilted with the slope like the plane.
         terrain.add_hfield_ground(spec, terrain.height_map(cfg.ground), quat_between([0, 0, 1], normal))
@@ -200,7 +200,6 @@ def build(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP
         return tuple(mujoco.mj_name2id(model, kind, fmt.format(i)) for i in legs)
 
     hinge_joints = ids(mujoco.mjtObj.mjOBJ_JOINT, "hinge{}")
-    slope, heading = _ground_slope(cond)
     return VehicleModel(
         model=model,
         spec=spec,
@@ -215,7 +214,7 @@ def build(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP
         sites_b=ids(mujoco.mjtObj.mjOBJ_SITE, "B{}"),
         sites_c=ids(mujoco.mjtObj.mjOBJ_SITE, "C{}"),
         ground=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground"),
-        ground_normal=ground_normal(slope, heading),
+        ground_normal=condition_ground_normal(cond),
         ground_kind=cfg.ground.kind,
     )
 

@@ -18,7 +18,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from rlv_mujoco import record
-from rlv_mujoco.config import load_config
+from rlv_mujoco.config import load_config, with_overrides
 from rlv_mujoco.errors import RlvError
 from rlv_mujoco.landing import simulate
 from rlv_mujoco.report import plot_landing
@@ -138,15 +138,15 @@ def test_3d_frames_follow_the_stride_and_the_body_pose(cfg, landing, tmp_path):
     np.testing.assert_allclose(np.array(quaternion)[:, 0], wxyz[:, [1, 2, 3, 0]], atol=1e-6)  # x,y,z,w
 
 
-def _hard_points_by_hand(cfg, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World A and C of each leg from model.md's frames, without MuJoCo: (frames, legs, 3) each.
+def _hard_points_by_hand(cfg, qpos: np.ndarray) -> np.ndarray:
+    """World A, B and C of each leg from model.md's frames, without MuJoCo: (rows, 3, legs, 3).
 
     Body frame origin at the CG; a paper point (x, y, z) of leg i is x r_i + (y - h) k + z t_i;
     the shell turns about B by the hinge angle about t_i (angle 0 = deployed C).
     """
     h = cfg.vehicle.cg_height
     body = Rotation.from_quat(qpos[:, 3:7], scalar_first=True)
-    a_world, c_world = [], []
+    out = np.empty((len(qpos), 3, 4, 3))
     for i in range(4):
         phi = i * math.pi / 2
         r, k = np.array([math.cos(phi), math.sin(phi), 0.0]), np.array([0.0, 0.0, 1.0])
@@ -157,33 +157,45 @@ def _hard_points_by_hand(cfg, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
         a, b, c = to_body(cfg.leg.a), to_body(cfg.leg.b), to_body(cfg.leg.c)
         hinge = Rotation.from_rotvec(np.outer(qpos[:, 7 + i], t))
-        c_body = b + hinge.apply(c - b)
-        a_world.append(qpos[:, 0:3] + body.apply(a))
-        c_world.append(qpos[:, 0:3] + body.apply(c_body))
-    return np.stack(a_world, axis=1), np.stack(c_world, axis=1)
+        for j, point in enumerate((a, b, b + hinge.apply(c - b))):
+            out[:, j, i] = qpos[:, 0:3] + body.apply(point)
+    return out
 
 
-def test_leg_positions_match_kinematics_worked_by_hand(cfg, sloped_landing, tmp_path):
-    # A body turned 20 deg about a horizontal axis and hinges moved off their lock angle, so a
-    # quaternion-order or hinge-axis slip would show.
-    traj = sloped_landing.trajectory
-    qpos = traj.qpos.copy()
-    tilt = Rotation.from_rotvec(np.radians(20.0) * np.array([0.6, 0.8, 0.0]))
-    qpos[:, 3:7] = (tilt * Rotation.from_quat(qpos[:, 3:7], scalar_first=True)).as_quat(scalar_first=True)
-    qpos[:, 7:11] += np.array([0.05, -0.03, 0.10, 0.0])
-    turned = dataclasses.replace(sloped_landing, trajectory=dataclasses.replace(traj, qpos=qpos))
-    path = record.record_landing(cfg, turned, tmp_path / "turned.rrd", stride=25)
+@pytest.fixture(scope="module")
+def tilted_landing(cfg):
+    """A landing begun 25 deg nose-down toward between legs 0 and 1: one pad touches first, the
+    body turns and the hinges move, so a quaternion-order or hinge-axis slip would show."""
+    tilted = with_overrides(cfg, {"conditions.cond2.pitch_deg": 25.0, "conditions.cond2.pitch_heading_deg": 40.0})
+    return tilted, simulate(tilted, "cond2", duration=0.15)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_recorded_hard_points_match_kinematics_worked_by_hand(tilted_landing, native):
+    cfg, _ = tilted_landing
+    traj = simulate(cfg, "cond2", duration=0.15, native=native).trajectory
+    hinges = traj.qpos[:, 7:11]
+    assert np.ptp(hinges, axis=0).max() > 0.01  # the hinges do move (rad)
+    tilt = Rotation.from_quat(traj.qpos[:, 3:7], scalar_first=True).magnitude()
+    assert np.degrees(tilt).min() > 20.0
+    np.testing.assert_allclose(traj.hard_points, _hard_points_by_hand(cfg, traj.qpos), atol=1e-9)
+
+
+def test_leg_positions_in_the_file_are_the_recorded_ones(tilted_landing, tmp_path):
+    cfg, tilted = tilted_landing
+    path = record.record_landing(cfg, tilted, tmp_path / "tilted.rrd", stride=25)
     entities = read_entities(path)
-    frames = list(range(0, 501, 25))
-    a_hand, c_hand = _hard_points_by_hand(cfg, qpos[frames])
+    frames = list(range(0, 751, 25))
+    a, b, c = (tilted.trajectory.hard_points[frames, j] for j in range(3))
     _, pads = temporal(entities["/world/legs/pads"], "Points3D:positions")
-    np.testing.assert_allclose(np.array(pads), c_hand, atol=2e-5)  # (frames, legs, 3), float32
+    np.testing.assert_allclose(np.array(pads), c, atol=2e-5)  # (frames, legs, 3), float32
     _, pillars = temporal(entities["/world/legs/pillars"], "LineStrips3D:strips")
     strips = np.array(pillars)  # (frames, legs, 2 points, 3)
-    np.testing.assert_allclose(strips[:, :, 0], a_hand, atol=2e-5)
-    np.testing.assert_allclose(strips[:, :, 1], c_hand, atol=2e-5)
+    np.testing.assert_allclose(strips[:, :, 0], a, atol=2e-5)
+    np.testing.assert_allclose(strips[:, :, 1], c, atol=2e-5)
     _, shells = temporal(entities["/world/legs/shells"], "LineStrips3D:strips")
-    np.testing.assert_allclose(np.array(shells)[:, :, 1], c_hand, atol=2e-5)
+    np.testing.assert_allclose(np.array(shells)[:, :, 0], b, atol=2e-5)
+    np.testing.assert_allclose(np.array(shells)[:, :, 1], c, atol=2e-5)
 
 
 def test_sloped_ground_patch_lies_in_the_inclined_plane(cfg, sloped_landing, tmp_path):

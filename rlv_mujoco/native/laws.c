@@ -30,11 +30,13 @@ typedef struct {
     int nq, nv, steps, k, root, ground, touching;
     int pads[LEGS], shells[LEGS], sites_c[LEGS];
     int act_leg[MAX_ACTUATORS];
+    int hard_sites[3 * LEGS];  /* sites A0..A3, B0..B3, C0..C3 */
     geom_distance_fn geom_distance;
     /* MjData arrays */
     double *qpos, *qvel, *ten_length, *ten_velocity, *site_xpos, *cvel, *subtree_com, *xfrc;
-    /* records, (steps + 1) rows each */
+    /* records, (steps + 1) rows each; rec_sites (world A, B, C) may be NULL: not recorded */
     double *rec_qpos, *rec_qvel, *rec_length, *rec_rate, *rec_strut, *rec_distance, *rec_contact;
+    double *rec_sites;
     double current[LEGS];
     double contact_dissipated;
 } rlv_state;
@@ -80,6 +82,10 @@ void rlv_control(const void *m, void *d) {
     int k = s->k++;
     memcpy(s->rec_qpos + (size_t)k * s->nq, s->qpos, sizeof(double) * s->nq);
     memcpy(s->rec_qvel + (size_t)k * s->nv, s->qvel, sizeof(double) * s->nv);
+    if (s->rec_sites != NULL) {
+        double *sites = s->rec_sites + (size_t)k * 3 * LEGS * 3;
+        for (int j = 0; j < 3 * LEGS; j++) memcpy(sites + 3 * j, s->site_xpos + 3 * s->hard_sites[j], sizeof(double) * 3);
+    }
     for (int i = 0; i < LEGS; i++) {
         double length = s->ten_length[i], rate = s->ten_velocity[i];
         s->rec_length[k * LEGS + i] = length;
