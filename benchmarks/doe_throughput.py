@@ -8,7 +8,8 @@ Measured side by side in one run, written as markdown to benchmarks/results/doe.
 1. plan: plain LHS vs the maximin ESE search (minimum distance, time), 2000 x 7 and 2000 x 8;
 2. machinery overhead: a no-op evaluator through the pool and the store (samples/s);
 3. speed-up of 2 workers over 1 on the real evaluator (target >= 1.8x), runs alternated;
-4. the paper's DOE size: 2000 samples x 2 conditions on 2 workers (target < 5 minutes).
+4. the paper's DOE size: 2000 samples x 2 conditions on 2 workers (target < 5 minutes), then
+   the same DOE on 1 worker: the speed-up on the whole run, plan and start-up included.
 """
 
 from __future__ import annotations
@@ -107,28 +108,39 @@ def bench_speedup(lines: list[str], cfg, samples: int, repeats: int) -> None:
               "", f"Speed-up 2 vs 1 worker: **{m1 / m2:.2f}x** (target >= 1.8x).", ""]
 
 
-def bench_full(lines: list[str], cfg, samples: int) -> None:
+def bench_full(lines: list[str], cfg, samples: int, single: bool) -> None:
+    """The paper's size on 2 workers, and (``single``) the same DOE on 1 worker right after."""
     from rlv_mujoco.doe import DoeStore, run_doe
 
-    with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
-        summary = run_doe(cfg, Path(tmp) / "full", samples=samples, conditions=CONDITIONS, workers=2)
-        elapsed = time.perf_counter() - start
-        with DoeStore(Path(tmp) / "full") as store:
-            rows = store.results(status="ok")
-        sim_times = [r["wall_time"] for r in rows]
-        cpu_times = [r["cpu_time"] for r in rows]
+    elapsed, stats = {}, {}
+    for workers in (2, 1) if single else (2,):
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            summary = run_doe(cfg, Path(tmp) / "full", samples=samples, conditions=CONDITIONS,
+                              workers=workers)
+            elapsed[workers] = time.perf_counter() - start
+            with DoeStore(Path(tmp) / "full") as store:
+                rows = store.results(status="ok")
+            stats[workers] = (summary, [r["wall_time"] for r in rows], [r["cpu_time"] for r in rows])
+    summary, sim_times, cpu_times = stats[2]
     counts = summary["counts"]
-    lines += [f"### The paper's DOE size: {samples} samples x 2 conditions, 2 workers", "",
-              f"- wall time {elapsed:.0f} s ({elapsed / 60:.1f} min; target < 5 min), "
-              f"{samples / elapsed:.2f} samples/s, plan min distance "
-              f"{summary['plan']['min_distance']:.3f}",
+    lines += [f"### The paper's DOE size: {samples} samples x 2 conditions, 2 workers"
+              + (", then the same on 1" if single else ""), "",
+              f"- 2 workers: wall time {elapsed[2]:.0f} s ({elapsed[2] / 60:.1f} min; target < 5 min), "
+              f"{samples / elapsed[2]:.2f} samples/s, plan min distance "
+              f"{summary['plan']['min_distance']:.3f} (the plan is part of the run, as in `rlv doe`)",
               f"- one landing: median {statistics.median(sim_times):.3f} s of wall clock, "
               f"{statistics.median(cpu_times):.3f} s of CPU; "
               f"landings in flight on average (sum of their wall times / elapsed): "
-              f"{sum(sim_times) / elapsed:.2f}",
+              f"{sum(sim_times) / elapsed[2]:.2f}",
               f"- rows: " + ", ".join(f"{c}: {v['ok']} ok, {v['failed']} failed"
-                                      for c, v in counts.items()), ""]
+                                      for c, v in counts.items())]
+    if single:
+        _, sim1, cpu1 = stats[1]
+        lines += [f"- 1 worker (in-process): wall time {elapsed[1]:.0f} s, {samples / elapsed[1]:.2f} samples/s, "
+                  f"one landing: median {statistics.median(sim1):.3f} s wall, {statistics.median(cpu1):.3f} s CPU",
+                  f"- speed-up 2 vs 1 worker on the whole DOE: **{elapsed[1] / elapsed[2]:.2f}x** (target >= 1.8x)"]
+    lines.append("")
 
 
 def main() -> None:
@@ -138,6 +150,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--samples", type=int, default=2000)
     parser.add_argument("--skip-speedup", action="store_true", help="skip the 1 vs 2 workers runs")
+    parser.add_argument("--no-single", action="store_true", help="full run on 2 workers only (not also on 1)")
     parser.add_argument("--out", type=Path, default=RESULTS, help="markdown file to write")
     args = parser.parse_args()
 
@@ -162,7 +175,7 @@ def main() -> None:
         if not args.skip_speedup:
             bench_speedup(lines, cfg, args.speedup_samples, args.repeats)
         if not args.quick:
-            bench_full(lines, cfg, args.samples)
+            bench_full(lines, cfg, args.samples, single=not args.no_single)
     else:
         lines += ["rlv_mujoco.landing is not importable: the real-evaluator runs were skipped.", ""]
     lines += [f"Load average at the end: {_load_average()}.", ""]

@@ -9,6 +9,7 @@ or a Dask cluster, results in a resumable SQLite store, and main-effect sensitiv
 from __future__ import annotations
 
 import time
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -20,6 +21,7 @@ from .runners import (
     dask_client,
     default_workers,
     evaluate_batch,
+    local_pool,
     make_batches,
     rich_progress,
     run_dask,
@@ -32,7 +34,7 @@ __all__ = [
     "run_doe", "default_conditions", "evaluate_sample", "flatten_response", "RESPONSE_COLUMNS",
     "DesignPlan", "LhsResult", "make_plan", "maximin_lhs", "min_distance", "phi_p",
     "scale_to_bounds", "DoeStore", "DATABASE_NAME", "CSV_NAME", "run_local", "run_dask",
-    "dask_client", "make_batches", "evaluate_batch", "default_workers", "rich_progress",
+    "dask_client", "local_pool", "make_batches", "evaluate_batch", "default_workers", "rich_progress",
     "main_effects", "plot_main_effects", "sensitivity", "sensitivity_ranking",
 ]
 
@@ -106,12 +108,23 @@ def run_doe(
         "conditions": conditions,
         "evaluator": _evaluator_name(evaluator),
     }
-    with DoeStore(out_dir) as store:
+    with ExitStack() as stack:
+        store = stack.enter_context(DoeStore(out_dir))
+        pool = None
+
+        def start_pool():
+            # Local worker processes start before they are needed and import while the plan
+            # is made (a spawned worker takes about a second to import MuJoCo and scipy).
+            nonlocal pool
+            if pool is None and scheduler is None and n_workers > 1:
+                pool = stack.enter_context(local_pool(evaluator, n_workers))
+
         stored = store.meta()
         if stored:
             store.check_resume(expected)
             plan_info = stored.get("plan", {})
         else:
+            start_pool()
             plan = make_plan(cfg.design_space, samples, seed, **(plan_options or {}))
             plan_info = {
                 "min_distance": plan.lhs.min_distance,
@@ -139,7 +152,9 @@ def run_doe(
         batches = make_batches(tasks, n_workers, batch_size)
         evaluated = 0
         if scheduler is None:
-            results = run_local(evaluator, dict(cfg.raw), batches, n_workers)
+            if batches:
+                start_pool()
+            results = run_local(evaluator, dict(cfg.raw), batches, n_workers, pool=pool)
             finished, evaluated = _drain(results, store, conditions, progress, finished, samples)
         else:
             with dask_client(scheduler, workers) as client:

@@ -6,7 +6,9 @@ An evaluator is any picklable top-level function
 
 returning one flat row per condition, in order, each with ``condition``, ``status`` ("ok" or
 "failed"), ``error`` (the reason, or None), ``wall_time`` (seconds) and the responses. The
-runners call it in worker processes; :func:`evaluate_sample` is the real one.
+runners call it in worker processes; :func:`evaluate_sample` is the real one. An evaluator may
+carry a ``prepare()`` attribute, called once in each local worker process as it starts (to
+import what the evaluation needs before the first sample arrives).
 """
 
 from __future__ import annotations
@@ -101,6 +103,17 @@ def evaluate_sample(raw_config: dict, design: dict, conditions: list[str]) -> li
         row["cpu_time"] = time.process_time() - cpu_start
         rows.append(row)
     return rows
+
+
+def _prepare_simulation() -> None:
+    """Import the geometry and the landing, and load the native laws, in a fresh worker."""
+    from ..geometry import geometry  # noqa: F401
+    from ..landing import _native_library
+
+    _native_library()
+
+
+evaluate_sample.prepare = _prepare_simulation
 
 
 def _failed(condition: str, message: str, wall_time: float) -> dict:
