@@ -1,9 +1,9 @@
 """Rerun recordings of a landing and of the deploy sequence; the one module that imports rerun.
 
 A landing recording holds the 3D scene (body cylinder moving with the body pose, each leg's
-pillar A->C and shell B->C, the footpads, the ground patch, the CG) and the time series (CG
-acceleration, strut force and stroke per leg, rim clearance, tilt) on a ``time`` timeline in
-seconds. The world positions of A, B and C are MuJoCo's own site positions, recorded at every
+pillar A->C and shell B->C, the footpads, the ground: a plane patch or the height field, the CG)
+and the time series (CG acceleration, strut force and stroke per leg, rim clearance, tilt) on a
+``time`` timeline in seconds. The world positions of A, B and C are MuJoCo's own site positions, recorded at every
 step of the landing (``Trajectory.hard_points``), so what the viewer shows is what was simulated.
 Whole trajectories go in as columns (``send_columns``), one call per entity.
 
@@ -22,12 +22,14 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
+from . import terrain
 from .config import Config
 from .errors import GeometryError, RlvError, writable_file
 from .geometry import geometry, pillar_length, shell_end
 from .landing import LandingResult
-from .vehicle import condition_ground_normal
+from .vehicle import condition_ground_normal, quat_between
 
 APPLICATION_ID = "rlv_mujoco"
 # Simulation steps per 3D frame: 2 ms at the default timestep, so the ~20 ms impact peak spans
@@ -130,8 +132,20 @@ def _summary_markdown(result: LandingResult) -> str:
     return "\n".join(lines)
 
 
-def _log_ground(rr, rec, normal: np.ndarray) -> None:
-    """A square patch of the (possibly inclined) ground plane through the origin, with a 1 m grid."""
+def _log_ground(rr, rec, cfg: Config, normal: np.ndarray) -> None:
+    """The ground: for a plane, a square patch through the origin (inclined with the slope) with a
+    1 m grid; for a height field, its surface as MuJoCo triangulates it, shaded by height."""
+    if cfg.ground.kind == "hfield":
+        hmap = terrain.height_map(cfg.ground)
+        turn = Rotation.from_quat(quat_between([0, 0, 1], normal), scalar_first=True).as_matrix()
+        vertices, normals, triangles = terrain.surface_mesh(hmap, turn)
+        heights = hmap.heights.ravel()
+        span = max(float(np.ptp(heights)), 1e-9)
+        shade = ((heights - heights.min()) / span)[:, None]  # low: dark green, high: light sand
+        colors = ((1 - shade) * [96, 120, 80] + shade * [200, 190, 150]).astype(np.uint8)
+        rec.log("world/ground", rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals,
+                                          vertex_colors=colors, triangle_indices=triangles), static=True)
+        return
     u, v = _plane_basis(normal)
     h = GROUND_HALF_SIZE
     corners = np.array([-h * u - h * v, h * u - h * v, h * u + h * v, -h * u + h * v])
@@ -205,7 +219,7 @@ def _send_scene(rr, rec, cfg: Config, condition: str) -> None:
     legs = cfg.vehicle.legs
     rec.send_recording_name(f"landing {condition}")
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    _log_ground(rr, rec, condition_ground_normal(cfg.condition(condition)))
+    _log_ground(rr, rec, cfg, condition_ground_normal(cfg.condition(condition)))
     leg_names = [f"leg {i}" for i in range(legs)]
     leg_colors = [_leg_color(i) for i in range(legs)]
     # One entity per plot, one series per leg or component.

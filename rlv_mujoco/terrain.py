@@ -169,6 +169,26 @@ def add_hfield_ground(spec: mujoco.MjSpec, hmap: HeightMap, quat) -> mujoco.MjsG
     )
 
 
+def surface_mesh(hmap: HeightMap, rotation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The map's surface as a triangle mesh, with the map frame turned by ``rotation`` (3 x 3):
+    world vertices (nrow * ncol, 3), unit vertex normals (same shape) and triangles (index
+    triples) on MuJoCo's triangulation, the one :meth:`HeightMap.height` interpolates on."""
+    rotation = np.asarray(rotation, float)
+    nrow, ncol = hmap.shape
+    xx, yy = np.meshgrid(hmap.x, hmap.y)  # (nrow, ncol): rows run along y
+    vertices = np.stack([xx, yy, hmap.heights], axis=-1).reshape(-1, 3)
+    dh_dy, dh_dx = np.gradient(hmap.heights, hmap.y, hmap.x)
+    normals = np.stack([-dh_dx, -dh_dy, np.ones_like(dh_dx)], axis=-1).reshape(-1, 3)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    index = np.arange(nrow * ncol).reshape(nrow, ncol)
+    r0c0, r0c1, r1c1, r1c0 = index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]
+    triangles = np.concatenate([
+        np.stack([r0c0, r0c1, r1c1], axis=-1).reshape(-1, 3),  # u >= v: one step along x first
+        np.stack([r0c0, r1c1, r1c0], axis=-1).reshape(-1, 3),
+    ])
+    return vertices @ rotation.T, normals @ rotation.T, triangles
+
+
 @dataclass(frozen=True)
 class PlacedHeightMap:
     """A height map with the pose of its frame in the world (as the compiled ground geom has it)."""

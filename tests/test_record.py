@@ -209,6 +209,24 @@ def test_sloped_ground_patch_lies_in_the_inclined_plane(cfg, sloped_landing, tmp
     assert np.ptp(corners[:, 2]) == pytest.approx(2 * 8.0 * math.sin(math.radians(2.0)), rel=1e-5)
 
 
+def test_height_field_ground_is_drawn_as_its_surface(cfg, tmp_path):
+    from rlv_mujoco import terrain
+
+    rough = with_overrides(cfg, {"ground": {"kind": "hfield", "size": [6.0, 6.0], "resolution": 0.25,
+                                            "amplitude": 0.05, "wavelength": 1.5, "seed": 3}})
+    landing = simulate(rough, "cond2", duration=0.05)
+    entities = read_entities(record.record_landing(rough, landing, tmp_path / "rough.rrd"))
+    vertices = np.array(static_value(entities["/world/ground"], "Mesh3D:vertex_positions"))
+    hmap = terrain.height_map(rough.ground)
+    assert len(vertices) == hmap.heights.size
+    # cond2's 2 deg slope tilts the map about y: undo it by hand, then the heights are the map's.
+    s, c = math.sin(math.radians(2.0)), math.cos(math.radians(2.0))
+    untilt = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+    local = vertices @ untilt.T
+    np.testing.assert_allclose(local[:, 2], hmap.heights.ravel(), atol=1e-5)  # float32
+    np.testing.assert_allclose(local[:, 0], np.tile(hmap.x, hmap.shape[0]), atol=1e-5)
+
+
 def test_landing_recording_carries_a_blueprint_with_3d_beside_plots(cfg, landing, tmp_path):
     from rerun.chunk import RrdReader
 

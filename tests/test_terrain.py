@@ -10,7 +10,7 @@ import pytest
 from rlv_mujoco.config import load_config, with_overrides
 from rlv_mujoco.errors import ConfigError
 from rlv_mujoco.landing import simulate
-from rlv_mujoco.terrain import HeightMap, add_hfield_ground, generate_roughness, placed_height_map
+from rlv_mujoco.terrain import HeightMap, add_hfield_ground, generate_roughness, placed_height_map, surface_mesh
 
 # A 3 x 3 map over [-2, 2]^2 (grid spacing 2 m): rows along y, columns along x.
 HEIGHTS = np.array([[0.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]])
@@ -54,6 +54,28 @@ def test_height_matches_mujoco_surface():
         assert dist == pytest.approx(above / 1.5 - radius, abs=1e-6)
         placed = placed_height_map(model, 0)
         assert placed.height_above(np.array([x, y, z])) == pytest.approx(above, abs=1e-9)
+
+
+def test_surface_mesh_is_the_triangulated_surface():
+    """The mesh drawn in recordings: its vertices are the grid nodes, and the plane of each
+    triangle gives the surface height (by hand above, MuJoCo's) at points inside it."""
+    hmap = HeightMap(HEIGHTS, 2.0, 2.0)
+    vertices, normals, triangles = surface_mesh(hmap, np.eye(3))
+    assert vertices.shape == (9, 3) and triangles.shape == (8, 3)
+    np.testing.assert_allclose(vertices[4], [0.0, 0.0, 2.0])  # row 1, column 1
+    np.testing.assert_allclose(vertices[8], [2.0, 2.0, 1.0])
+    rng = np.random.default_rng(1)
+    for tri in triangles:
+        p = vertices[tri]
+        for w in rng.dirichlet(np.ones(3), size=5):  # points inside the triangle
+            x, y, z = w @ p
+            assert hmap.height(x, y) == pytest.approx(z, abs=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+    # Turned: vertices and normals turn with the map frame.
+    turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    turned, turned_normals, _ = surface_mesh(hmap, turn)
+    np.testing.assert_allclose(turned, vertices @ turn.T)
+    np.testing.assert_allclose(turned_normals, normals @ turn.T)
 
 
 def test_generated_roughness_seeded_and_scaled():
