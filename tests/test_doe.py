@@ -360,6 +360,21 @@ def test_csv_export_has_every_row(tmp_path):
             assert float(line["a_max"]) == row["a_max"]
 
 
+def test_config_rebuilt_from_the_store_keeps_the_design_variable_order(tmp_path):
+    """reference.toml lists p0 before orifice_comp (not alphabetical): the config a DOE stores
+    must come back with the DOE's order, which the fits and the optimiser follow."""
+    from rlv_mujoco.reproduce import doe_config
+
+    cfg = reference_config()
+    run_doe(cfg, tmp_path, samples=4, conditions=CONDITIONS, workers=1, evaluator=fake_evaluator,
+            plan_options=FAST_PLAN)
+    names = list(cfg.design_space)
+    assert names != sorted(names)
+    with DoeStore(tmp_path) as store:
+        assert store.plan()[0] == names
+    assert list(doe_config(tmp_path).design_space) == names
+
+
 # -- the real evaluator -----------------------------------------------------------------------
 
 

@@ -139,10 +139,11 @@ class DoeStore:
                 f"INSERT INTO samples VALUES ({placeholders})",
                 [(i, *map(float, row)) for i, row in enumerate(points)],
             )
-            # meta last: a DIR with meta always has its plan
+            # meta last: a DIR with meta always has its plan. Keys keep their order (the config's
+            # [design_space] order is the DOE's order of design variables).
             self.connection.executemany(
                 "INSERT INTO meta VALUES (?, ?)",
-                [(k, json.dumps(v, sort_keys=True)) for k, v in meta.items()],
+                [(k, json.dumps(v)) for k, v in meta.items()],
             )
         self._columns = columns
 
@@ -153,7 +154,7 @@ class DoeStore:
             if key not in expected:
                 continue
             # compare as JSON, the way they are stored (tuples become lists)
-            new = json.loads(json.dumps(expected[key], sort_keys=True))
+            new = json.loads(json.dumps(expected[key]))
             if stored.get(key) != new:
                 raise RlvError(
                     f"{self.out_dir}: holds a DOE made with a different {what} "
