@@ -58,10 +58,9 @@ def run(runs: int = 9, condition: str = "cond1") -> str:
         rr = record._rerun()
 
         def empty(blueprint):
-            rec = rr.RecordingStream(record.APPLICATION_ID, send_properties=False)
-            rec.save(Path(tmp) / "empty.rrd",
-                     default_blueprint=record._landing_blueprint(rr.blueprint, cfg) if blueprint else None)
-            rec.disconnect()
+            layout = record._landing_blueprint(rr.blueprint, cfg) if blueprint else None
+            with record._stream(rr, Path(tmp) / "empty.rrd", layout):
+                pass
 
         stepping, whole, recording, floor, floor_blueprint, stride50, stride1 = [], [], [], [], [], [], []
         for _ in range(runs):

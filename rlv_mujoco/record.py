@@ -13,6 +13,7 @@ for it. ``RERUN=off`` in the environment disables recording: the functions then 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -194,14 +195,22 @@ def record_landing(cfg: Config, result: LandingResult, path, stride: int = DEFAU
     if not recording_enabled():
         return path
     rr = _rerun()
-    rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
-    rec.save(path, default_blueprint=_landing_blueprint(rr.blueprint, cfg))
-    try:
+    with _stream(rr, path, _landing_blueprint(rr.blueprint, cfg)) as rec:
         _send_scene(rr, rec, cfg, result.condition)
         _send_trajectory(rr, rec, result, stride, legs)
+    return path
+
+
+@contextlib.contextmanager
+def _stream(rr, path: Path, blueprint):
+    """A recording stream writing to ``path`` with ``blueprint`` as its default layout; closed
+    (flushed, the file complete) on leaving."""
+    rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
+    rec.save(path, default_blueprint=blueprint)
+    try:
+        yield rec
     finally:
         rec.disconnect()
-    return path
 
 
 def _strips(rr, starts: np.ndarray, ends: np.ndarray):
@@ -311,8 +320,12 @@ def record_deploy(cfg: Config, path, duration: float = 4.0) -> Path:
     if not recording_enabled():
         return path
     rr = _rerun()
-    rrb = rr.blueprint
-    rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
+    with _stream(rr, path, _deploy_blueprint(rr.blueprint, geo)) as rec:
+        _send_deploy(rr, rec, cfg, geo, duration)
+    return path
+
+
+def _deploy_blueprint(rrb, geo):
     # Looking at the leg plane square on, from the tangential (+z) side.
     pts = np.array(list(geo.points.values()))
     middle = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
@@ -321,7 +334,7 @@ def record_deploy(cfg: Config, path, duration: float = 4.0) -> Path:
         look_target=middle,
         eye_up=[0.0, 1.0, 0.0],
     )
-    blueprint = rrb.Blueprint(
+    return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(origin="/leg", name="leg 0, paper frame", eye_controls=eye),
@@ -339,12 +352,6 @@ def record_deploy(cfg: Config, path, duration: float = 4.0) -> Path:
         rrb.TimePanel(timeline="shell_angle", state="collapsed", fps=100.0),
         collapse_panels=True,
     )
-    rec.save(path, default_blueprint=blueprint)
-    try:
-        _send_deploy(rr, rec, cfg, geo, duration)
-    finally:
-        rec.disconnect()
-    return path
 
 
 def _send_deploy(rr, rec, cfg: Config, geo, duration: float) -> None:
