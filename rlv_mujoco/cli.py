@@ -262,7 +262,7 @@ WorkersOpt = Annotated[Optional[int], typer.Option("--workers", "-j", help="Work
 
 
 def _workers(workers: int | None) -> int:
-    from .doe.runners import default_workers
+    from .parallel import default_workers
 
     if workers is None:
         return default_workers()

@@ -27,9 +27,7 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
 import re
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -39,7 +37,8 @@ from scipy.stats import qmc
 
 from .config import CONDITION_DIMENSIONS, Config, ConditionSpace, config_from_dict
 from .errors import ConfigError, RlvError
-from .landing import simulate
+from .landing import load_native_laws, simulate
+from .parallel import check_workers, map_batches
 from .vehicle import TIMESTEP
 
 Progress = Callable[[int, int], None]
@@ -156,7 +155,7 @@ def run_one(raw: Mapping[str, Any], cond: Mapping[str, Any], timestep: float = T
     return record
 
 
-def _run_batch(raw: dict, batch: list[dict], timestep: float) -> list[dict]:
+def _run_batch(raw: dict, timestep: float, batch: list[dict]) -> list[dict]:
     return [run_one(raw, cond, timestep) for cond in batch]
 
 
@@ -174,8 +173,7 @@ def run_conditions(
     t_s_max, c_min, t_c_min, tilt_max_deg, stable, energy_error), ``legs`` and ``error`` (None,
     or why the run failed; its responses are then None).
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise RlvError(f"workers: must be a whole number >= 1, got {workers!r}")
+    check_workers(workers)
     conditions = [dict(c) for c in conditions]
     for c in conditions:  # fail here, with the field named, rather than in every worker
         config_from_dict(cfg.raw, {f"conditions.{_RUN_CONDITION}": _condition_table(c)})
@@ -184,34 +182,17 @@ def run_conditions(
     done = 0
     if progress is not None:
         progress(0, total)
-    if workers == 1 or total <= 1:
-        for k, cond in enumerate(conditions):
-            records[k] = run_one(cfg.raw, cond, timestep)
-            done += 1
-            if progress is not None:
-                progress(done, total)
-        return records  # type: ignore[return-value]
-
     # A few runs per task keeps the per-task overhead small; several tasks per worker balances.
     size = max(1, min(8, total // (4 * workers)))
     batches = [list(range(i, min(i + size, total))) for i in range(0, total, size)]
-    # Spawned, not forked: the caller may have threads running (a progress bar).
-    context = multiprocessing.get_context("spawn")
-    raw = dict(cfg.raw)
-    with ProcessPoolExecutor(max_workers=min(workers, len(batches)), mp_context=context) as pool:
-        running = {
-            pool.submit(_run_batch, raw, [conditions[i] for i in batch], timestep): batch
-            for batch in batches
-        }
-        while running:
-            finished, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in finished:
-                batch = running.pop(future)
-                for i, record in zip(batch, future.result()):
-                    records[i] = record
-                done += len(batch)
-                if progress is not None:
-                    progress(done, total)
+    work = [[conditions[i] for i in batch] for batch in batches]
+    for index, batch_records in map_batches(_run_batch, work, args=(dict(cfg.raw), timestep),
+                                            workers=workers if total > 1 else 1, prepare=load_native_laws):
+        for i, record in zip(batches[index], batch_records):
+            records[i] = record
+        done += len(batch_records)
+        if progress is not None:
+            progress(done, total)
     return records  # type: ignore[return-value]
 
 

@@ -139,7 +139,7 @@ def fit_surrogates(data: TrainingData, workers: int | None = None,
                    estimator: RBFSurrogate | None = None) -> SurrogateSet:
     """Fit one surrogate per response of ``data`` on ``workers`` processes (default: one per
     CPU). The inputs are scaled by the DOE's design bounds."""
-    from .doe import default_workers
+    from .parallel import default_workers
 
     template = estimator if estimator is not None else surrogate_estimator()
     template = RBFSurrogate(**{**template.get_params(), "bounds": data.bounds})

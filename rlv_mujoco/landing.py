@@ -369,6 +369,11 @@ def _native_library():
     return lib, geom_distance
 
 
+def load_native_laws() -> None:
+    """Load the compiled laws now (a worker process does, as it starts, before its first landing)."""
+    _native_library()
+
+
 class _NativeStepper:
     """_Stepper's laws and records, run by native/laws.c: same interface for simulate()."""
 

@@ -516,39 +516,26 @@ def _finite_rows(X: np.ndarray) -> np.ndarray:
 
 
 def _fit_one(params: dict[str, Any], X: np.ndarray, y: np.ndarray) -> "RBFSurrogate":
-    """One response's fit (top level, so that worker processes can run it)."""
+    """One response's fit."""
     return RBFSurrogate(**params).fit(X, y)
 
 
-_SINGLE_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+def _fit_job(job: tuple[str, dict, np.ndarray, np.ndarray]) -> "RBFSurrogate":
+    """One response's fit in a worker process (top level, so that it pickles)."""
+    _, params, X, y = job
+    return _fit_one(params, X, y)
 
 
 def _fit_parallel(jobs: list[tuple[str, dict, np.ndarray, np.ndarray]], n_jobs: int) -> dict[str, "RBFSurrogate"]:
-    """Fit the jobs on ``n_jobs`` spawned processes, each with single-threaded BLAS (the
-    processes are the parallelism; threaded BLAS on top would oversubscribe the cores)."""
-    import multiprocessing
-    import os
-    from concurrent.futures import ProcessPoolExecutor
+    """Fit the jobs on ``n_jobs`` worker processes (rlv_mujoco.parallel: BLAS single-threaded
+    in each; the processes are the parallelism, threaded BLAS on top would oversubscribe)."""
+    from .parallel import map_batches
 
     # longest first (cost grows with n^3): the last job to start is a short one
-    order = sorted(range(len(jobs)), key=lambda i: -jobs[i][2].shape[0])
-    saved = {k: os.environ.get(k) for k in _SINGLE_THREAD_ENV}
-    pool = ProcessPoolExecutor(max_workers=min(n_jobs, len(jobs)),
-                               mp_context=multiprocessing.get_context("spawn"))
-    try:
-        # the spawn context starts the workers during submit(): they inherit this environment
-        os.environ.update({k: "1" for k in _SINGLE_THREAD_ENV})
-        futures = {jobs[i][0]: pool.submit(_fit_one, jobs[i][1], jobs[i][2], jobs[i][3]) for i in order}
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
-    try:
-        return {name: futures[name].result() for name, *_ in jobs}
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    ordered = sorted(jobs, key=lambda job: -job[2].shape[0])
+    fitted = {ordered[index][0]: model
+              for index, model in map_batches(_fit_job, ordered, workers=min(n_jobs, len(jobs)))}
+    return {name: fitted[name] for name, *_ in jobs}
 
 
 class SurrogateSet:

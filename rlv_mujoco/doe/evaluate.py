@@ -108,9 +108,9 @@ def evaluate_sample(raw_config: dict, design: dict, conditions: list[str]) -> li
 def _prepare_simulation() -> None:
     """Import the geometry and the landing, and load the native laws, in a fresh worker."""
     from ..geometry import geometry  # noqa: F401
-    from ..landing import _native_library
+    from ..landing import load_native_laws
 
-    _native_library()
+    load_native_laws()
 
 
 evaluate_sample.prepare = _prepare_simulation

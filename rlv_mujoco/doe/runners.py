@@ -6,24 +6,18 @@ the store: the driver (:func:`rlv_mujoco.doe.run_doe`) writes what they yield, i
 process only.
 
 The evaluator must be a picklable top-level function (see :mod:`rlv_mujoco.doe.evaluate`).
-Worker processes are started with "spawn" rather than "fork": the driver may have threads
-running (a rich progress bar, Dask) and forking a threaded process can deadlock. A spawned
-worker imports everything afresh (about a second for MuJoCo and scipy), so :func:`local_pool`
-starts the workers at once and the driver prepares the plan while they import; each worker runs
-its BLAS and OpenMP single-threaded (one worker per core; helper threads would only contend), as
-Dask's nanny does for its workers.
+Local workers are those of :mod:`rlv_mujoco.parallel` (spawned, started at once and prepared
+while the driver makes the plan, BLAS single-threaded).
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-import threading
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator, Sequence
 
 from ..errors import RlvError
+from ..parallel import check_workers, default_workers, map_batches, process_pool
 
 Task = tuple[int, dict, list]  # (sample index, design {name: value}, conditions to run)
 Evaluator = Callable[[dict, dict, list], list]
@@ -44,10 +38,6 @@ def evaluate_batch(evaluator: Evaluator, raw_config: dict, batch: Sequence[Task]
     return out
 
 
-def default_workers() -> int:
-    return os.cpu_count() or 1
-
-
 def make_batches(tasks: Sequence[Task], workers: int, batch_size: int | None = None) -> list:
     """Split tasks into batches: several samples per task keeps the per-task overhead small,
     but no more than needed for every worker to get several batches (load balance: the last
@@ -60,49 +50,10 @@ def make_batches(tasks: Sequence[Task], workers: int, batch_size: int | None = N
     return [list(tasks[i : i + batch_size]) for i in range(0, len(tasks), batch_size)]
 
 
-# Thread pools of numerical libraries, sized by these variables when a worker loads them.
-_SINGLE_THREADED = {name: "1" for name in (
-    "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")}
-_SPAWN_LOCK = threading.Lock()
-
-
-def _start_worker(evaluator: Evaluator) -> None:
-    """Pool initializer: the evaluator's own preparation (imports), before the first task."""
-    prepare = getattr(evaluator, "prepare", None)
-    if callable(prepare):
-        prepare()
-
-
-def _ready() -> int:
-    return os.getpid()
-
-
-@contextmanager
 def local_pool(evaluator: Evaluator, workers: int):
-    """A pool of ``workers`` spawned processes for :func:`run_local`, started now: each imports
-    the evaluator's module and runs its ``prepare()`` (if it has one) while the caller goes on.
-    The workers' BLAS/OpenMP libraries run single-threaded (variables the user set are kept)."""
-    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise RlvError(f"workers: must be a whole number >= 1, got {workers!r}")
-    context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start_worker,
-                               initargs=(evaluator,))
-    try:
-        # Each submit spawns one more worker while none is idle: all of them start here, with
-        # the environment set for them (a spawned process copies it when it starts).
-        with _SPAWN_LOCK:
-            saved = {name: os.environ.get(name) for name in _SINGLE_THREADED}
-            os.environ.update({k: v for k, v in _SINGLE_THREADED.items() if saved[k] is None})
-            try:
-                for _ in range(workers):
-                    pool.submit(_ready)
-            finally:
-                for name, value in saved.items():
-                    if value is None:
-                        os.environ.pop(name, None)
-        yield pool
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    """Local worker processes for :func:`run_local`, started now, each running the evaluator's
+    ``prepare()`` (if it has one) while the caller goes on (:func:`rlv_mujoco.parallel.process_pool`)."""
+    return process_pool(workers, getattr(evaluator, "prepare", None))
 
 
 def run_local(
@@ -115,45 +66,10 @@ def run_local(
     """Evaluate the batches on a local pool of ``workers`` processes (default: one per CPU;
     with 1, in this process; ``pool``: the processes of a :func:`local_pool` already started),
     yielding each sample's result as its batch completes."""
-    workers = default_workers() if workers is None else workers
-    if not isinstance(workers, int) or workers < 1:
-        raise RlvError(f"workers: must be a whole number >= 1, got {workers!r}")
-    if not batches:
-        return
-    if workers == 1 and pool is None:
-        # One worker: evaluate in this process. Same results, no process start-up (about a
-        # second of imports), and tracebacks stay readable.
-        for batch in batches:
-            yield from evaluate_batch(evaluator, raw_config, batch)
-        return
-    if pool is None:
-        with local_pool(evaluator, min(workers, len(batches))) as own:
-            yield from _run_on(own, evaluator, raw_config, batches, workers)
-    else:
-        yield from _run_on(pool, evaluator, raw_config, batches, workers)
-
-
-def _run_on(pool: ProcessPoolExecutor, evaluator, raw_config, batches, workers: int):
-    # Keep a couple of batches queued per worker rather than submitting everything: an early
-    # stop cancels little, and memory stays flat for huge plans.
-    window = 2 * workers
-    todo = iter(batches)
-    running = set()
-    try:
-        for batch in todo:
-            running.add(pool.submit(evaluate_batch, evaluator, raw_config, batch))
-            if len(running) >= window:
-                break
-        while running:
-            finished, running = wait(running, return_when=FIRST_COMPLETED)
-            for future in finished:
-                yield from future.result()
-                batch = next(todo, None)
-                if batch is not None:
-                    running.add(pool.submit(evaluate_batch, evaluator, raw_config, batch))
-    finally:
-        for future in running:
-            future.cancel()
+    workers = check_workers(default_workers() if workers is None else workers)
+    for _, results in map_batches(evaluate_batch, batches, args=(evaluator, raw_config), workers=workers,
+                                  pool=pool, prepare=getattr(evaluator, "prepare", None)):
+        yield from results
 
 
 def _import_dask():
