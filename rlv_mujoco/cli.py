@@ -16,7 +16,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from .errors import RlvError
+from .errors import RlvError, writable_file
 
 app = typer.Typer(
     help="Landing-leg design for reusable launch vehicles: MuJoCo landings, DOE, surrogates, "
@@ -220,6 +220,9 @@ def simulate(
     dt = TIMESTEP if timestep is None else timestep
     if not (dt > 0 and math.isfinite(dt)):
         raise RlvError(f"--timestep: must be > 0, got {dt:g}")
+    for target in (rrd, plot):  # before the landing, not after it
+        if target is not None:
+            writable_file(target)
     result = run(cfg, condition, timestep=dt, record=rrd is not None or plot is not None)
     console = _console(json_)
     console.print(_table(f"Landing {condition} ({config})", landing_rows(result, cfg)))

@@ -52,6 +52,8 @@ def test_simulate_json_to_stdout(reference_path):
         (("geometry", "{ref}", "--set", "leg.a=[1.2,-0.5,0]"), "invalid leg topology"),
         (("model", "{ref}", "-o", "/proc/nope/x.xml"), "cannot write"),
         (("view", "missing.rrd"), "missing.rrd"),
+        (("simulate", "{ref}", "-c", "cond1", "--rrd", "/proc/nope/x.rrd"), "cannot write /proc/nope/x.rrd"),
+        (("simulate", "{ref}", "-c", "cond1", "--plot", "/proc/nope/x.png"), "cannot write /proc/nope/x.png"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(reference_path, args, needle):
@@ -60,6 +62,7 @@ def test_bad_input_is_one_line_and_exit_2(reference_path, args, needle):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert lines[-1].startswith("error:") and needle in lines[-1]
     assert "Traceback" not in result.output
+    assert "a_max" not in result.stdout  # refused before any simulation
 
 
 def test_committed_model_matches_generator(reference_path):
