@@ -549,6 +549,7 @@ def optimize(
     algorithm: Annotated[str, typer.Option(help="System-level GA: amga (the paper's) or nsga2")] = "amga",
     seed: Annotated[int, typer.Option(help="Seed of the system-level GA and the subjects' ASA")] = 1,
     evals: Annotated[Optional[int], typer.Option(help="System evaluations (default 3000)", hidden=True)] = None,
+    workers: WorkersOpt = None,
     json_: JsonOpt = None,
 ) -> None:
     """Collaborative optimisation on DIR's surrogates, verified by real landings, vs the baseline."""
@@ -562,7 +563,7 @@ def optimize(
         raise RlvError(f"--evals: must be >= {2 * settings.pop_size}, got {settings.co_evals}")
     console = _console(json_)
     with console.status(f"CO with {algorithm.upper()} and real landings of the optimum"):
-        study = optimize_study(doe_dir, algorithm, seed=seed, settings=settings)
+        study = optimize_study(doe_dir, algorithm, seed=seed, settings=settings, workers=_workers(workers))
     optimum = study["optimum"]
     console.print(f"CO {algorithm.upper()}: {len(optimum['F'])} Pareto points from "
                   f"{optimum['n_system_evals']} system evaluations in {optimum['wall_time']:.1f} s; "

@@ -44,11 +44,10 @@ def _ready() -> int:
     return os.getpid()
 
 
-@contextmanager
-def process_pool(workers: int, prepare: Callable[[], None] | None = None) -> Iterator[ProcessPoolExecutor]:
+def start_pool(workers: int, prepare: Callable[[], None] | None = None) -> ProcessPoolExecutor:
     """A pool of ``workers`` spawned processes, started now; each runs ``prepare()`` (a picklable
     top-level function, or None) before its first task. Their BLAS/OpenMP libraries run
-    single-threaded (variables the user set are kept). Shut down on leaving."""
+    single-threaded (variables the user set are kept). The caller shuts it down."""
     check_workers(workers)
     context = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start_worker,
@@ -66,6 +65,17 @@ def process_pool(workers: int, prepare: Callable[[], None] | None = None) -> Ite
                 for name, value in saved.items():
                     if value is None:
                         os.environ.pop(name, None)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    return pool
+
+
+@contextmanager
+def process_pool(workers: int, prepare: Callable[[], None] | None = None) -> Iterator[ProcessPoolExecutor]:
+    """:func:`start_pool` as a context: the pool is shut down on leaving."""
+    pool = start_pool(workers, prepare)
+    try:
         yield pool
     finally:
         pool.shutdown(wait=True, cancel_futures=True)

@@ -246,23 +246,27 @@ def _load_surrogates(doe_dir: Path):
     return load_surrogates(doe_dir)
 
 
-def _problem(doe_dir: Path, settings: Settings, seed: int):
+def _problem(doe_dir: Path, settings: Settings, seed: int, workers: int = 1):
     from .optim.landing_problem import build_landing_problem
 
     cfg = doe_config(doe_dir)
     stability = doe_stability(doe_dir)
     problem = build_landing_problem(
         cfg, _load_surrogates(doe_dir), stable={c: s["all_stable"] for c, s in stability.items()},
-        max_evals=settings.asa_evals, polish_evals=settings.asa_polish, seed=seed)
+        max_evals=settings.asa_evals, polish_evals=settings.asa_polish, seed=seed, workers=workers)
     return cfg, problem, stability
 
 
 def optimize_dir(doe_dir: str | Path, algorithm: str = "amga", *, seed: int = 1,
-                 settings: Settings = FULL, reused: list | None = None, force: bool = False) -> dict:
+                 settings: Settings = FULL, reused: list | None = None, force: bool = False,
+                 workers: int | None = None) -> dict:
     """The landing CO on DIR's surrogates with AMGA or NSGA-II: DIR/optimize_<algorithm>.json
-    (Pareto set Z, objectives F, J, histories, counts) and .npz (Z, F, J)."""
+    (Pareto set Z, objectives F, J, histories, counts) and .npz (Z, F, J). ``workers``
+    processes share out the subject solves (default: one per CPU; the result is the same)."""
     from .optim.landing_problem import solve_co
+    from .parallel import check_workers, default_workers
 
+    workers = check_workers(default_workers() if workers is None else workers)
     if algorithm not in ALGORITHMS:
         raise RlvError(f"algorithm: expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     doe_dir = Path(doe_dir)
@@ -270,10 +274,11 @@ def optimize_dir(doe_dir: str | Path, algorithm: str = "amga", *, seed: int = 1,
               "seed": seed, **settings.co_inputs()}
 
     def compute() -> dict:
-        cfg, problem, stability = _problem(doe_dir, settings, seed)
+        cfg, problem, stability = _problem(doe_dir, settings, seed, workers)
         start = time.perf_counter()
-        result = solve_co(problem, algorithm, n_eval=settings.co_evals, pop_size=settings.pop_size,
-                          seed=seed)
+        with problem.co:  # its worker processes, if any, end with the run
+            result = solve_co(problem, algorithm, n_eval=settings.co_evals, pop_size=settings.pop_size,
+                              seed=seed)
         wall = time.perf_counter() - start
         keep = np.flatnonzero(result.feasible)
         Z, F, J = result.Z[keep], result.F[keep], result.J[keep]
@@ -398,7 +403,8 @@ def comparison(baseline: Mapping, chosen: Mapping) -> dict:
 def optimize_study(doe_dir: str | Path, algorithm: str = "amga", *, seed: int = 1,
                    settings: Settings = FULL, simulator: Callable | None = None,
                    reused: list | None = None, figures: bool = True,
-                   optimum: dict | None = None, baseline: dict | None = None) -> dict:
+                   optimum: dict | None = None, baseline: dict | None = None,
+                   workers: int | None = None) -> dict:
     """`rlv optimize DIR`: CO, verification, baseline comparison and figures for one algorithm
     (the other algorithm's front is drawn too if DIR holds it)."""
     from .report import plot_changes, plot_pareto_fronts, plot_subject_histories
@@ -406,7 +412,8 @@ def optimize_study(doe_dir: str | Path, algorithm: str = "amga", *, seed: int = 
     doe_dir = Path(doe_dir)
     cfg = doe_config(doe_dir)
     if optimum is None:
-        optimum = optimize_dir(doe_dir, algorithm, seed=seed, settings=settings, reused=reused)
+        optimum = optimize_dir(doe_dir, algorithm, seed=seed, settings=settings, reused=reused,
+                               workers=workers)
     verification = verify_dir(doe_dir, optimum, settings=settings, simulator=simulator,
                               reused=reused)
     if baseline is None:
@@ -505,7 +512,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
     for algorithm in ALGORITHMS:
         say(f"CO with {algorithm.upper()} ({settings.co_evals} system evaluations)")
         optima[algorithm] = timed(f"co_{algorithm}", lambda: optimize_dir(
-            out_dir, algorithm, seed=co_seed, settings=settings, reused=reused))
+            out_dir, algorithm, seed=co_seed, settings=settings, reused=reused, workers=workers))
     say("all-at-once check (NSGA-II on objectives and all constraints)")
     aao = timed("all_at_once", lambda: all_at_once_dir(out_dir, seed=co_seed, settings=settings,
                                                        reused=reused))

@@ -232,3 +232,24 @@ def test_nearest_consistent_design_backs_off_by_the_margin(cfg):
     base = np.array([design_vector(cfg)[n] for n in problem.names])
     same, ok = nearest_consistent(problem, base, {"cond1.a_max": 4.0})
     assert ok and np.array_equal(same, base)
+
+
+def test_co_on_two_worker_processes_gives_the_serial_result(cfg):
+    """Subject solves shared out to spawned workers (the subjects, surrogates included, are
+    sent to each worker once) give exactly the serial front: each solve is seeded by its target."""
+    from rlv_mujoco.optim.landing_problem import solve_co
+
+    results = {}
+    for workers in (1, 2):
+        problem = build_landing_problem(cfg, LinearSurrogates(cfg), stable={"cond1": True, "cond2": True},
+                                        max_evals=60, polish_evals=10, workers=workers)
+        with problem.co:
+            results[workers] = solve_co(problem, "nsga2", n_eval=160, pop_size=16, seed=3)
+        if workers == 2:
+            assert problem.co._executor is None  # closed with the context
+    serial, parallel = results[1], results[2]
+    assert sum(c["asa_runs"] for c in serial.counts.values()) > 0  # some solves did go to the pool
+    np.testing.assert_array_equal(parallel.Z, serial.Z)
+    np.testing.assert_array_equal(parallel.F, serial.F)
+    np.testing.assert_array_equal(parallel.J, serial.J)
+    assert parallel.counts == serial.counts

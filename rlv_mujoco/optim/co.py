@@ -29,10 +29,12 @@ constraints directly over Z (the check of pipeline.md section 4).
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
+import uuid
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,6 +43,7 @@ from scipy.optimize import Bounds, minimize
 
 from rlv_mujoco.errors import RlvError
 from rlv_mujoco.optim.asa import asa_minimize
+from rlv_mujoco.parallel import start_pool
 
 __all__ = [
     "Subject",
@@ -267,6 +270,19 @@ def _solve_subject(subject: Subject, bounds: np.ndarray, target: np.ndarray, ent
     return solution(np.asarray(result.x, float), False, int(result.nfev), bool(result.success))
 
 
+# Subjects installed in a worker process by its pool's initializer, by CO instance.
+_INSTALLED_SUBJECTS: dict[str, list[Subject]] = {}
+
+
+def _install_subjects(token: str, subjects: Sequence[Subject]) -> None:
+    _INSTALLED_SUBJECTS[token] = list(subjects)
+
+
+def _solve_installed(token: str, index: int, *task) -> SubjectSolution:
+    """:func:`_solve_subject` for the index-th subject installed in this worker."""
+    return _solve_subject(_INSTALLED_SUBJECTS[token][index], *task)
+
+
 def _wants_subject_x(function: Callable) -> bool:
     """True if an objective takes (z, subject_x) rather than (z)."""
     try:
@@ -343,6 +359,7 @@ class CollaborativeOptimization:
         self._wants_x = [_wants_subject_x(f) for f in self.objectives]
         self._cache: list[dict[tuple[int, ...], SubjectSolution]] = [{} for _ in self.subjects]
         self._executor: Executor | None = None
+        self._token: str | None = None  # names this instance's subjects in its worker processes
         self.counts = {s.name: {"requests": 0, "cache_hits": 0, "short_circuits": 0, "asa_runs": 0,
                                 "asa_nfev": 0, "constraint_evals": 0} for s in self.subjects}
         self.history = CoHistory([s.name for s in self.subjects])
@@ -376,9 +393,25 @@ class CollaborativeOptimization:
         if self.n_workers == 1:
             return None
         if self._executor is None:
-            kind = ProcessPoolExecutor if self.executor_kind == "process" else ThreadPoolExecutor
-            self._executor = kind(max_workers=self.n_workers)
+            if self.executor_kind == "process":
+                # Spawned, BLAS single-threaded (rlv_mujoco.parallel); the subjects (with any
+                # surrogates in them) are sent to each worker once, as it starts.
+                self._token = uuid.uuid4().hex
+                self._executor = start_pool(self.n_workers,
+                                            functools.partial(_install_subjects, self._token, self.subjects))
+            else:
+                self._executor = ThreadPoolExecutor(max_workers=self.n_workers)
         return self._executor
+
+    def _run_solves(self, pending: list[tuple[int, tuple[int, ...], bool]]) -> list[SubjectSolution]:
+        tasks = [self._task(index, key, pre) for index, key, pre in pending]
+        pool = self._pool()
+        if pool is None or not tasks:
+            return [_solve_subject(*task) for task in tasks]
+        if self.executor_kind == "process":
+            return list(pool.map(_solve_installed, [self._token] * len(tasks), [i for i, _, _ in pending],
+                                 *list(zip(*tasks))[1:]))
+        return list(pool.map(_solve_subject, *zip(*tasks)))
 
     def close(self) -> None:
         """Shut down the worker pool, if any."""
@@ -404,6 +437,7 @@ class CollaborativeOptimization:
             raise RlvError(f"subject index: expected 0..{len(self.subjects) - 1}")
         scaled = (Z - self.bounds[:, 0]) / self.span
         keys = [{i: self._key(i, row) for i in which} for row in scaled]
+        pending = []  # (subject index, key, precheck) still to solve
         for index in which:
             subject = self.subjects[index]
             counts = self.counts[subject.name]
@@ -431,16 +465,15 @@ class CollaborativeOptimization:
                     else:
                         still.append(key)
                 missing, precheck = still, [False] * len(still)
-            tasks = [self._task(index, key, pre) for key, pre in zip(missing, precheck)]
-            pool = self._pool()
-            results = (list(pool.map(_solve_subject, *zip(*tasks))) if pool is not None and tasks
-                       else [_solve_subject(*task) for task in tasks])
-            for key, solution in zip(missing, results):
-                cache[key] = solution
-                counts["short_circuits"] += int(solution.short_circuit)
-                counts["asa_runs"] += int(not solution.short_circuit)
-                counts["asa_nfev"] += solution.nfev
-                counts["constraint_evals"] += solution.constraint_evals
+            pending += [(index, key, pre) for key, pre in zip(missing, precheck)]
+        # Every subject's solves of this batch at once, so that the workers share them out.
+        for (index, key, _), solution in zip(pending, self._run_solves(pending)):
+            self._cache[index][key] = solution
+            counts = self.counts[self.subjects[index].name]
+            counts["short_circuits"] += int(solution.short_circuit)
+            counts["asa_runs"] += int(not solution.short_circuit)
+            counts["asa_nfev"] += solution.nfev
+            counts["constraint_evals"] += solution.constraint_evals
         return [[self._cache[i][k[i]] for i in which] for k in keys]
 
     def solve_subject(self, index: int, z) -> SubjectSolution:

@@ -154,12 +154,23 @@ class _SurrogateConstraints:
         return [(name, limit) for name, limit, _sense in self.rows]
 
 
+class _Predictor:
+    """``predict(name, X) -> (n,)`` from a SurrogateSet, one response at a time (cheaper than the
+    whole set); an object rather than a closure, so that subjects pickle for worker processes."""
+
+    def __init__(self, surrogates):
+        self.models = getattr(surrogates, "surrogates_", None)
+        self.surrogates = surrogates if self.models is None else None
+
+    def __call__(self, name: str, X) -> np.ndarray:
+        X = np.atleast_2d(X)
+        if self.models is not None:
+            return np.asarray(self.models[name].predict(X), float)
+        return np.asarray(self.surrogates.predict(X)[name], float)
+
+
 def _predictor(surrogates) -> Callable:
-    """``predict(name, X) -> (n,)`` from a SurrogateSet (one response at a time: cheaper)."""
-    models = getattr(surrogates, "surrogates_", None)
-    if models is not None:
-        return lambda name, X: np.asarray(models[name].predict(np.atleast_2d(X)), float)
-    return lambda name, X: np.asarray(surrogates.predict(np.atleast_2d(X))[name], float)
+    return _Predictor(surrogates)
 
 
 @dataclass
@@ -218,13 +229,15 @@ class _Objective:
 def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool] | None = None,
                           third_objective: bool = False, epsilon: float = 1e-4,
                           max_evals: int = 250, polish_evals: int = 60,
-                          cache_resolution: float = 1e-9, seed: int = 0) -> LandingProblem:
+                          cache_resolution: float = 1e-9, seed: int = 0, workers: int = 1) -> LandingProblem:
     """The landing CO of pipeline.md section 4 on ``surrogates`` (a SurrogateSet with
     ``cond1.a_max``, ``cond1.s_max``, ``cond2.a_max``, ``cond2.s_max``, ``cond2.c_min``).
 
     ``stable``: per condition, whether every DOE landing was stable; a condition that was not
     always stable needs a ``<cond>.tilt_max_deg`` surrogate, constrained to the tipping limit.
-    ``max_evals``/``polish_evals``: ASA budget of each subject solve.
+    ``max_evals``/``polish_evals``: ASA budget of each subject solve. ``workers``: processes
+    sharing out each batch's subject solves (the result does not depend on it: every solve is
+    seeded from its target); close the pool with ``problem.co.close()`` (or ``with problem.co:``).
     """
     # Z's columns in the surrogates' input order (a config rebuilt from stored JSON may list
     # [design_space] in another order than the DOE did)
@@ -281,7 +294,8 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
                              objective_names=objective_names, predict=predict, notes=notes)
     objectives = [_Objective(problem, k) for k in range(len(objective_names))]
     problem.co = CollaborativeOptimization(subjects, objectives, bounds, epsilon=epsilon,
-                                           cache_resolution=cache_resolution, seed=seed)
+                                           cache_resolution=cache_resolution, seed=seed,
+                                           n_workers=workers, executor="process")
     return problem
 
 
