@@ -76,6 +76,37 @@ def bench_overhead(lines: list[str], cfg) -> None:
     lines.append("")
 
 
+_LOOP = """
+import os, sys, time
+os.environ["OPENBLAS_NUM_THREADS"] = "1"
+from rlv_mujoco.config import load_config
+from rlv_mujoco.landing import simulate
+cfg = load_config(sys.argv[1])
+simulate(cfg, "cond1", record=False)
+start = time.perf_counter()
+for i in range(int(sys.argv[2])):
+    simulate(cfg, ("cond1", "cond2")[i % 2], record=False)
+print(time.perf_counter() - start)
+"""
+
+
+def bench_ceiling(lines: list[str], landings: int = 200, repeats: int = 3) -> None:
+    """What the host allows now: the same landing loop in one process, then in two at once."""
+    config = str(ROOT / "configs" / "reference.toml")
+    command = [sys.executable, "-c", _LOOP, config, str(landings)]
+    one, two = [], []
+    for _ in range(repeats):
+        one.append(float(subprocess.run(command, capture_output=True, text=True, check=True).stdout))
+        both = [subprocess.Popen(command, stdout=subprocess.PIPE, text=True) for _ in range(2)]
+        two.append(max(float(p.communicate()[0]) for p in both))
+    m1, m2 = statistics.median(one), statistics.median(two)
+    lines += ["### The host's ceiling: two independent processes", "",
+              f"The same loop of {landings} landings (cond1/cond2, no DOE machinery) in one process, "
+              f"then in two at once ({repeats} times each, medians): {m1:.2f} s and {m2:.2f} s, "
+              f"so two cores do **{2 * m1 / m2:.2f}x** the work of one on this machine now "
+              "(the ceiling for the pool below).", ""]
+
+
 def bench_speedup(lines: list[str], cfg, samples: int, repeats: int) -> None:
     from rlv_mujoco.doe import DoeStore, run_doe
 
@@ -173,6 +204,7 @@ def main() -> None:
     bench_overhead(lines, cfg)
     if have_landing:
         if not args.skip_speedup:
+            bench_ceiling(lines)
             bench_speedup(lines, cfg, args.speedup_samples, args.repeats)
         if not args.quick:
             bench_full(lines, cfg, args.samples, single=not args.no_single)
