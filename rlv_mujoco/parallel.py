@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import threading
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -36,6 +37,9 @@ def check_workers(workers: Any) -> int:
 
 
 def _start_worker(prepare: Callable[[], None] | None) -> None:
+    # Ctrl-C reaches the whole process group: the driver handles it (and shuts the pool down
+    # once the tasks in flight end); a worker would only print a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if prepare is not None:
         prepare()
 

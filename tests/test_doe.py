@@ -325,6 +325,48 @@ def test_doe_killed_with_sigkill_resumes_to_the_same_rows(tmp_path):
         assert comparable(rows) == comparable(whole.results())
 
 
+def test_ctrl_c_stops_a_doe_cleanly_and_it_resumes(tmp_path):
+    """SIGINT to the process group (Ctrl-C in a terminal): the driver stops, the workers ignore
+    it (no tracebacks from them), what was stored stays whole, and a rerun completes the plan."""
+    n = 24
+    out = tmp_path / "interrupted"
+    script = tmp_path / "run.py"
+    script.write_text(textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(TESTS_DIR)!r})
+        from test_doe import reference_config, slow_fake_evaluator
+        from rlv_mujoco.doe import run_doe
+        if __name__ == "__main__":
+            try:
+                run_doe(reference_config(), {str(out)!r}, samples={n}, conditions={CONDITIONS!r},
+                        workers=2, seed=5, evaluator=slow_fake_evaluator, batch_size=1,
+                        plan_options={FAST_PLAN!r})
+            except KeyboardInterrupt:
+                print("interrupted", file=sys.stderr)
+                sys.exit(130)
+    """))
+    proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    database = out / "doe.sqlite"
+    deadline = time.monotonic() + 60
+    while _count_rows(database) < 8 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    err = err.decode()
+    assert proc.returncode == 130, err[-2000:]
+    assert "Traceback" not in err and err.strip() == "interrupted"
+    before = _count_rows(database)
+    assert 8 <= before < 2 * n and before % 2 == 0  # whole samples only
+    summary = run_doe(reference_config(), out, samples=n, conditions=CONDITIONS, workers=2,
+                      seed=5, evaluator=slow_fake_evaluator, plan_options=FAST_PLAN)
+    assert summary["evaluated"] == n - before // 2
+    with DoeStore(out) as store:
+        for condition in CONDITIONS:
+            assert len(store.results(condition=condition)) == n
+
+
 def test_dask_local_cluster_gives_the_same_rows_as_the_local_runner(tmp_path):
     pytest.importorskip("distributed")
     cfg = reference_config()

@@ -1,9 +1,11 @@
-"""rlv_mujoco.parallel: every batch once, in worker processes that ran prepare() and have
-single-threaded BLAS, the caller's environment untouched; one worker runs in this process."""
+"""rlv_mujoco.parallel: every batch once, in worker processes that ran prepare(), have
+single-threaded BLAS and leave Ctrl-C to the driver, the caller's environment untouched; one
+worker runs in this process."""
 
 from __future__ import annotations
 
 import os
+import signal
 
 import pytest
 
@@ -23,6 +25,7 @@ def describe(offset: int, batch: list[int]) -> dict:
         "pid": os.getpid(),
         "prepared": PREPARED["count"],
         "env": {name: os.environ.get(name) for name in SINGLE_THREADED},
+        "sigint_ignored": signal.getsignal(signal.SIGINT) == signal.SIG_IGN,
     }
 
 
@@ -39,6 +42,7 @@ def test_batches_run_once_each_in_prepared_single_threaded_workers(monkeypatch):
         assert out["prepared"] == 1  # once per worker, before its first task
         assert out["env"]["OPENBLAS_NUM_THREADS"] == "1"
         assert out["env"]["OMP_NUM_THREADS"] == "3"
+        assert out["sigint_ignored"]  # Ctrl-C is the driver's to handle
     assert dict(os.environ) == before and PREPARED["count"] == 0
 
 
