@@ -102,7 +102,7 @@ def run(runs: int = 9, condition: str = "cond1") -> str:
         "",
         f"Machine: {machine} (`uname -m`: {platform.machine()}, `nproc`: {os.cpu_count()}); {date}.",
         f"Reference config, {condition}, 1 s landing at dt = 2e-4 s ({steps} states); {runs} interleaved runs,",
-        "medians. Recording = `record_landing(cfg, result, path)`: 20 time series at every step,",
+        "medians. Recording = `record_landing(cfg, result, path)`: 14 time series at every step,",
         f"3D scene every {record.DEFAULT_STRIDE} steps ({len(record.frame_indices(steps, record.DEFAULT_STRIDE))} frames), "
         "written to a local .rrd. The leg positions come from the landing itself (MuJoCo's site",
         "positions, recorded by the stepping), so a recording does no kinematics of its own.",
