@@ -117,45 +117,68 @@ def plot_pareto_fronts(fronts: dict, path, *, labels=("a_max cond1 (m/s²)", "L_
 
 def plot_subject_histories(histories: dict, path, epsilon: float | None = None,
                            n_bins: int = 40) -> Path:
-    """Subject convergence (the paper's Fig. 14): per subject, the largest J_i* among the system
-    targets evaluated, in windows of system evaluations (so AMGA's small generations and
-    NSGA-II's large ones read alike), with epsilon for reference. Early targets are far from
-    consistent; as the system GA converges, the worst J* of each window falls toward epsilon.
+    """Subject convergence (the paper's Fig. 14), per subject, in windows of system evaluations
+    (so AMGA's small generations and NSGA-II's large ones read alike): above, the share of the
+    window's system targets the subject accepts (J_i* <= epsilon), which climbs as the system GA
+    converges; below, the median and the largest J_i* of the window against epsilon. Targets on
+    the converged front straddle the constraint boundary, so the largest J* stays above epsilon.
 
-    ``histories``: run name -> CoResult.to_dict()["history"] (subject_names, n_eval, j_max).
+    ``histories``: run name -> CoResult.to_dict()["history"] (subject_names, n_eval, j_median,
+    j_max, and consistent: a history written before it was recorded has no upper row).
     """
     path = writable_file(path)
     first = next(iter(histories.values()))
     names = first["subject_names"]
-    fig = Figure(figsize=(4.0 * len(names), 3.6), dpi=120, layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(names), sharey=True))
-    floor = 1e-12  # J = 0 (every target of the window feasible) drawn at the floor of the log axis
+    with_share = all("consistent" in h for h in histories.values())
+    fig = Figure(figsize=(4.0 * len(names), 5.6 if with_share else 3.6), dpi=120, layout="constrained")
+    grid = np.asarray(fig.subplots(2 if with_share else 1, len(names), sharex=True, sharey="row",
+                                   squeeze=False))
+    share_axes, j_axes = (grid[0], grid[1]) if with_share else (None, grid[0])
+    floor = 1e-12  # J = 0 (a consistent target) drawn at the floor of the log axis
     for run, (label, history) in enumerate(histories.items()):
         n_eval = np.asarray(history["n_eval"], float)
-        worst = np.asarray(history["j_max"], float).reshape(len(n_eval), -1)
         if n_eval.size == 0:
             continue
+        batch = np.diff(np.concatenate([[0.0], n_eval]))  # targets per generation
+        series = {key: np.asarray(history[key], float).reshape(len(n_eval), -1)
+                  for key in ("j_median", "j_max", "consistent") if key in history}
         edges = np.linspace(0.0, n_eval.max(), max(2, min(n_bins, n_eval.size)) + 1)
         which = np.clip(np.searchsorted(edges, n_eval, side="left") - 1, 0, len(edges) - 2)
-        centres, values = [], []
+        centres, share, middle, high = [], [], [], []
         for b in range(len(edges) - 1):
             rows = which == b
             if rows.any():
                 centres.append(edges[b + 1])
-                values.append(worst[rows].max(axis=0))
-        values = np.maximum(np.array(values), floor)
+                middle.append(np.median(series["j_median"][rows], axis=0))
+                high.append(series["j_max"][rows].max(axis=0))
+                if with_share:
+                    weights = batch[rows] / batch[rows].sum()
+                    share.append(weights @ series["consistent"][rows])
+        middle, high = (np.maximum(np.array(v), floor) for v in (middle, high))
         color = LEG_COLORS[run % len(LEG_COLORS)]
-        for i, ax in enumerate(axes):
-            ax.semilogy(centres, values[:, i], color=color, lw=1.2, marker=".", ms=3,
-                        label=f"{label}: worst J* per window")
-    for i, ax in enumerate(axes):
+        for i, ax in enumerate(j_axes):
+            ax.semilogy(centres, middle[:, i], color=color, lw=1.4, label=f"{label}: median J*")
+            ax.semilogy(centres, high[:, i], color=color, lw=0.8, ls=":", label=f"{label}: largest J*")
+        if with_share:
+            share = 100.0 * np.array(share)
+            for i, ax in enumerate(share_axes):
+                ax.plot(centres, share[:, i], color=color, lw=1.4, marker=".", ms=3, label=label)
+    for i, ax in enumerate(j_axes):
         if epsilon is not None:
             ax.axhline(epsilon, color="black", lw=0.8, ls="--", label="epsilon")
-        ax.set_title(names[i])
         ax.set_xlabel("system evaluations")
         ax.grid(True, lw=0.4, alpha=0.6)
-    axes[0].set_ylabel("max J* in window (1e-12 = 0)")
-    axes[-1].legend(fontsize="x-small")
+    j_axes[0].set_ylabel("J* of the targets (1e-12 = 0)")
+    j_axes[-1].legend(fontsize="x-small")
+    top = share_axes if with_share else j_axes
+    for i, ax in enumerate(top):
+        ax.set_title(names[i])
+    if with_share:
+        for ax in share_axes:
+            ax.set_ylim(0, 100)
+            ax.grid(True, lw=0.4, alpha=0.6)
+        share_axes[0].set_ylabel("targets accepted, J* <= epsilon (%)")
+        share_axes[-1].legend(fontsize="x-small")
     return _save(fig, path)
 
 

@@ -625,9 +625,11 @@ def write_report(out_dir: str | Path, summary: Mapping) -> Path:
               markdown_table(["front", "points", "a_max cond1 (m/s²)", "L_max (m)",
                               "IGD vs all-at-once", "wall time (s)", "short circuits / ASA runs"], rows),
               "", "![Pareto fronts](fig15_pareto_fronts.png)", "",
-              "Subject convergence (Fig. 14): the worst J* among the system targets of each "
-              "window of evaluations (0, a feasible target, drawn at 1e-12); the GA's offspring keep "
-              "straddling the constraint boundaries where the front lies, so it stays near epsilon.", "",
+              "Subject convergence (Fig. 14), per window of system evaluations: above, the share "
+              "of the system targets each subject accepts as they are (J* <= epsilon); below, their "
+              "median and largest J* (0 drawn at 1e-12). The GA's offspring keep straddling the "
+              "constraint boundaries where the front lies, so the largest J* stays above epsilon "
+              "and the share of the subjects bounding the front stays below 100 %.", "",
               "![subject histories](fig14_subject_histories.png)", ""]
 
     for algorithm, study in summary["studies"].items():

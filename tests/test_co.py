@@ -166,3 +166,13 @@ def test_bad_input_raises_rlv_error():
         CollaborativeOptimization([Subject("a", variables=[0])], [lambda z: z[0]], [(1, 0)])
     with pytest.raises(RlvError, match="polish"):
         make_co().solve(NSGA2(pop_size=4), ("n_gen", 1), polish=True)
+
+
+def test_history_counts_the_targets_each_subject_accepts():
+    from rlv_mujoco.optim.co import CoHistory
+
+    history = CoHistory(["a", "b"])
+    # Three targets, two subjects: J* <= epsilon (1e-4) is accepted, equality included.
+    history.record(3, np.array([[0.0, 2e-4], [1e-4, 0.0], [5e-5, 3e-3]]), "system", epsilon=1e-4)
+    assert history.consistent == [[1.0, 1.0 / 3.0]]
+    assert history.j_max == [[1e-4, 3e-3]] and history.j_min == [[0.0, 0.0]]

@@ -138,8 +138,9 @@ class CoHistory:
     """Subject convergence histories, one row per system evaluation batch (a generation).
 
     ``j_min``, ``j_median``, ``j_max`` have shape (n_batches, n_subjects): J_i* over the batch's
-    targets; ``n_eval`` is the cumulative number of system evaluations after the batch and
-    ``phase`` says whether the batch came from the system algorithm ("system") or the polish.
+    targets; ``consistent`` (same shape) the share of them with J_i* <= epsilon, the targets the
+    subject accepts; ``n_eval`` is the cumulative number of system evaluations after the batch
+    and ``phase`` says whether the batch came from the system algorithm ("system") or the polish.
     """
 
     subject_names: list[str]
@@ -148,17 +149,20 @@ class CoHistory:
     j_median: list[list[float]] = field(default_factory=list)
     j_max: list[list[float]] = field(default_factory=list)
     phase: list[str] = field(default_factory=list)
+    consistent: list[list[float]] = field(default_factory=list)
 
-    def record(self, n_eval: int, j_values: np.ndarray, phase: str) -> None:
+    def record(self, n_eval: int, j_values: np.ndarray, phase: str, epsilon: float = 0.0) -> None:
         self.n_eval.append(int(n_eval))
         self.j_min.append(np.min(j_values, axis=0).tolist())
         self.j_median.append(np.median(j_values, axis=0).tolist())
         self.j_max.append(np.max(j_values, axis=0).tolist())
+        self.consistent.append(np.mean(j_values <= epsilon, axis=0).tolist())
         self.phase.append(phase)
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         return {"n_eval": np.asarray(self.n_eval), "j_min": np.asarray(self.j_min),
-                "j_median": np.asarray(self.j_median), "j_max": np.asarray(self.j_max)}
+                "j_median": np.asarray(self.j_median), "j_max": np.asarray(self.j_max),
+                "consistent": np.asarray(self.consistent)}
 
 
 @dataclass
@@ -196,7 +200,7 @@ class CoResult:
             "subject_x": [x.tolist() for x in self.subject_x],
             "feasible": self.feasible.tolist(),
             "history": {k: getattr(self.history, k) for k in
-                        ("subject_names", "n_eval", "j_min", "j_median", "j_max", "phase")},
+                        ("subject_names", "n_eval", "j_min", "j_median", "j_max", "consistent", "phase")},
             "counts": self.counts, "n_system_evals": self.n_system_evals, "polished": self.polished,
         }
 
@@ -492,7 +496,7 @@ class CollaborativeOptimization:
             for c, (f, wants) in enumerate(zip(self.objectives, self._wants_x)):
                 F[r, c] = float(f(z, subject_x) if wants else f(z))
         self.n_system_evals += Z.shape[0]
-        self.history.record(self.n_system_evals, J, phase)
+        self.history.record(self.n_system_evals, J, phase, self.epsilon)
         return {"F": F, "G": J - self.epsilon, "J": J, "solutions": solutions}
 
     def problem(self) -> Problem:
