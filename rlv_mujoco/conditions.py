@@ -187,7 +187,7 @@ def run_conditions(
     batches = [list(range(i, min(i + size, total))) for i in range(0, total, size)]
     work = [[conditions[i] for i in batch] for batch in batches]
     for index, batch_records in map_batches(_run_batch, work, args=(dict(cfg.raw), timestep),
-                                            workers=workers if total > 1 else 1, prepare=load_native_laws):
+                                            workers=workers, prepare=load_native_laws):
         for i, record in zip(batches[index], batch_records):
             records[i] = record
         done += len(batch_records)

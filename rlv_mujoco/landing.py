@@ -213,9 +213,10 @@ class _Stepper:
     the 3D scene of a recording).
     """
 
-    def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int, hard_points: bool = False):
+    def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int, lock_length: float,
+                 hard_points: bool = False):
         legs = cfg.vehicle.legs
-        self.lock_length = geometry(cfg).l_max
+        self.lock_length = lock_length
         self.damper = forces.scalar_damper_law(cfg.damper)
         self.contact = forces.scalar_contact_law(cfg.contact, cond.friction_scale)
         self.spring_k, self.spring_e = cfg.contact.stiffness, cfg.contact.exponent
@@ -377,7 +378,8 @@ def load_native_laws() -> None:
 class _NativeStepper:
     """_Stepper's laws and records, run by native/laws.c: same interface for simulate()."""
 
-    def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int, hard_points: bool = False):
+    def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int, lock_length: float,
+                 hard_points: bool = False):
         lib, geom_distance = _native_library()
         self.lib, self.legs, self.steps = lib, cfg.vehicle.legs, steps
         d, c = cfg.damper, cfg.contact
@@ -386,7 +388,7 @@ class _NativeStepper:
             setattr(s, name, getattr(d, name))
         for name, value in forces.damper_coefficients(d).items():
             setattr(s, name, value)
-        s.lock_length = self.lock_length = geometry(cfg).l_max
+        s.lock_length = self.lock_length = lock_length
         for name in ("stiffness", "exponent", "damping", "depth", "v_static", "v_dynamic"):
             setattr(s, name, getattr(c, name))
         s.mu_static, s.mu_dynamic = c.mu_static * cond.friction_scale, c.mu_dynamic * cond.friction_scale
@@ -478,7 +480,8 @@ def simulate(
     data = initial_state(vm, cfg, cond)
     sim_time = float(duration if duration is not None else cond.duration)
     steps = int(round(sim_time / timestep))
-    stepper = (_NativeStepper if native else _Stepper)(vm, cfg, cond, steps, hard_points=record)
+    # the strut's lock length is the deployed pillar length, from the geometry checked above
+    stepper = (_NativeStepper if native else _Stepper)(vm, cfg, cond, steps, geo.l_max, hard_points=record)
     stepper.bind(data)
 
     kinetic0, potential0 = _mechanical_energy(model, data)

@@ -18,7 +18,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator, Sequence
 
-from .errors import RlvError
+from .errors import ConfigError
 
 # Thread pools of numerical libraries, sized by these variables when a worker loads them.
 SINGLE_THREADED = {name: "1" for name in (
@@ -31,8 +31,9 @@ def default_workers() -> int:
 
 
 def check_workers(workers: Any) -> int:
+    """``workers`` if it is a whole number >= 1; else a one-line ConfigError naming it."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise RlvError(f"workers: must be a whole number >= 1, got {workers!r}")
+        raise ConfigError(f"workers: must be a whole number >= 1, got {workers!r}")
     return workers
 
 
@@ -96,13 +97,14 @@ def map_batches(
 ) -> Iterator[tuple[int, Any]]:
     """``function(*args, batch)`` for each batch, yielding ``(index of the batch, result)`` as
     each finishes (completion order). On ``pool`` if given; else on a :func:`process_pool` of
-    ``workers`` processes started for the call (with ``prepare``), or in this process with one
-    worker (same results, no start-up, readable tracebacks). A couple of batches per worker are
+    ``workers`` processes started for the call (with ``prepare``), or in this process when one
+    worker would do (one worker, or a single batch: same results, no start-up, readable
+    tracebacks). A couple of batches per worker are
     queued at a time: an early stop cancels little, and memory stays flat for huge inputs."""
     check_workers(workers)
     if not batches:
         return
-    if pool is None and workers == 1:
+    if pool is None and min(workers, len(batches)) == 1:
         for index, batch in enumerate(batches):
             yield index, function(*args, batch)
         return

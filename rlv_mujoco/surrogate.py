@@ -526,9 +526,10 @@ def _fit_job(job: tuple[str, dict, np.ndarray, np.ndarray]) -> "RBFSurrogate":
     return _fit_one(params, X, y)
 
 
-def _fit_parallel(jobs: list[tuple[str, dict, np.ndarray, np.ndarray]], n_jobs: int) -> dict[str, "RBFSurrogate"]:
+def _fit_all(jobs: list[tuple[str, dict, np.ndarray, np.ndarray]], n_jobs: int) -> dict[str, "RBFSurrogate"]:
     """Fit the jobs on ``n_jobs`` worker processes (rlv_mujoco.parallel: BLAS single-threaded
-    in each; the processes are the parallelism, threaded BLAS on top would oversubscribe)."""
+    in each; the processes are the parallelism, threaded BLAS on top would oversubscribe), or
+    in this process when one would do."""
     from .parallel import map_batches
 
     # longest first (cost grows with n^3): the last job to start is a short one
@@ -618,10 +619,7 @@ class SurrogateSet:
             jobs.append((name, params, X[keep], y[keep]))
             self.n_used_[name] = n_used
             self.n_excluded_[name] = n_samples - n_used
-        if self.n_jobs is None or self.n_jobs == 1 or len(jobs) == 1:
-            self.surrogates_ = {name: _fit_one(p, Xk, yk) for name, p, Xk, yk in jobs}
-        else:
-            self.surrogates_ = _fit_parallel(jobs, self.n_jobs)
+        self.surrogates_ = _fit_all(jobs, self.n_jobs or 1)
         self.n_features_in_ = n_features
         return self
 

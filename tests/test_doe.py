@@ -283,9 +283,9 @@ def _count_rows(database: Path) -> int:
         return 0
 
 
-def test_doe_killed_with_sigkill_resumes_to_the_same_rows(tmp_path):
-    n = 24
-    out = tmp_path / "killed"
+def _doe_in_a_subprocess(tmp_path, out: Path, n: int, rows: int = 8) -> subprocess.Popen:
+    """A DOE of ``n`` slow fake samples on 2 workers in its own process group (its KeyboardInterrupt
+    ends it with 'interrupted', exit 130, as the CLI does), returned once ``rows`` rows are stored."""
     script = tmp_path / "run.py"
     script.write_text(textwrap.dedent(f"""
         import sys
@@ -293,20 +293,30 @@ def test_doe_killed_with_sigkill_resumes_to_the_same_rows(tmp_path):
         from test_doe import reference_config, slow_fake_evaluator
         from rlv_mujoco.doe import run_doe
         if __name__ == "__main__":
-            run_doe(reference_config(), {str(out)!r}, samples={n}, conditions={CONDITIONS!r},
-                    workers=2, seed=5, evaluator=slow_fake_evaluator, batch_size=1,
-                    plan_options={FAST_PLAN!r})
+            try:
+                run_doe(reference_config(), {str(out)!r}, samples={n}, conditions={CONDITIONS!r},
+                        workers=2, seed=5, evaluator=slow_fake_evaluator, batch_size=1,
+                        plan_options={FAST_PLAN!r})
+            except KeyboardInterrupt:
+                print("interrupted", file=sys.stderr)
+                sys.exit(130)
     """))
     proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    database = out / "doe.sqlite"
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
-    try:
-        while _count_rows(database) < 8 and time.monotonic() < deadline and proc.poll() is None:
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the driver and its pool workers, mid-run
-        proc.wait()
+    while _count_rows(out / "doe.sqlite") < rows and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    return proc
+
+
+def test_doe_killed_with_sigkill_resumes_to_the_same_rows(tmp_path):
+    n = 24
+    out = tmp_path / "killed"
+    database = out / "doe.sqlite"
+    proc = _doe_in_a_subprocess(tmp_path, out, n)
+    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its pool workers, mid-run
+    proc.wait()
     assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()[-2000:]
     before = _count_rows(database)
     assert 8 <= before < 2 * n
@@ -330,28 +340,8 @@ def test_ctrl_c_stops_a_doe_cleanly_and_it_resumes(tmp_path):
     it (no tracebacks from them), what was stored stays whole, and a rerun completes the plan."""
     n = 24
     out = tmp_path / "interrupted"
-    script = tmp_path / "run.py"
-    script.write_text(textwrap.dedent(f"""
-        import sys
-        sys.path.insert(0, {str(TESTS_DIR)!r})
-        from test_doe import reference_config, slow_fake_evaluator
-        from rlv_mujoco.doe import run_doe
-        if __name__ == "__main__":
-            try:
-                run_doe(reference_config(), {str(out)!r}, samples={n}, conditions={CONDITIONS!r},
-                        workers=2, seed=5, evaluator=slow_fake_evaluator, batch_size=1,
-                        plan_options={FAST_PLAN!r})
-            except KeyboardInterrupt:
-                print("interrupted", file=sys.stderr)
-                sys.exit(130)
-    """))
-    proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     database = out / "doe.sqlite"
-    deadline = time.monotonic() + 60
-    while _count_rows(database) < 8 and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)
+    proc = _doe_in_a_subprocess(tmp_path, out, n)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     err = err.decode()

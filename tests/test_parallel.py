@@ -55,6 +55,9 @@ def test_a_started_pool_is_reused_and_one_worker_runs_here():
     here = dict(map_batches(describe, [[5], [6]], args=(0,), workers=1))
     assert {out["pid"] for out in here.values()} == {os.getpid()}
     assert [here[i]["sums"] for i in (0, 1)] == [[5], [6]]
+    # A single batch needs no pool either, whatever the worker count.
+    (single,) = dict(map_batches(describe, [[7]], args=(0,), workers=2)).values()
+    assert single["pid"] == os.getpid() and single["sums"] == [7]
 
 
 @pytest.mark.parametrize("workers", [0, -1, 1.5, True, "2"])

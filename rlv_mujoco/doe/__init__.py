@@ -17,6 +17,7 @@ from ..config import Config
 from ..errors import ConfigError, RlvError
 from .evaluate import RESPONSE_COLUMNS, evaluate_sample, flatten_response
 from .plan import DesignPlan, LhsResult, make_plan, maximin_lhs, min_distance, phi_p, scale_to_bounds
+from ..parallel import check_workers
 from .runners import (
     dask_client,
     default_workers,
@@ -94,9 +95,7 @@ def run_doe(
         cfg.condition(name)  # raises ConfigError naming the unknown one
     if len(set(conditions)) != len(conditions):
         raise ConfigError(f"conditions: listed twice in {conditions}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ConfigError(f"workers: must be a whole number >= 1, got {workers!r}")
-    n_workers = default_workers() if workers is None else workers
+    n_workers = default_workers() if workers is None else check_workers(workers)
 
     names = list(cfg.design_space)
     expected = {
