@@ -164,7 +164,7 @@ def bench_full(lines: list[str], cfg, samples: int, single: bool) -> None:
               f"{statistics.median(cpu_times):.3f} s of CPU; "
               f"landings in flight on average (sum of their wall times / elapsed): "
               f"{sum(sim_times) / elapsed[2]:.2f}",
-              f"- rows: " + ", ".join(f"{c}: {v['ok']} ok, {v['failed']} failed"
+              "- rows: " + ", ".join(f"{c}: {v['ok']} ok, {v['failed']} failed"
                                       for c, v in counts.items())]
     if single:
         _, sim1, cpu1 = stats[1]

@@ -174,7 +174,7 @@ def test_doe_stores_what_the_evaluator_returns_and_same_seed_gives_same_results(
                     **kwargs)
     second = run_doe(cfg, tmp_path / "b", **{**kwargs, "workers": 1})  # in-process this time
     assert calls[0] == (0, 12) and calls[-1] == (12, 12) and len(calls) == 13
-    assert first["evaluated"] == 12 and first["resumed"] == 0
+    assert first["evaluated"] == second["evaluated"] == 12 and first["resumed"] == 0
     with DoeStore(tmp_path / "a") as a, DoeStore(tmp_path / "b") as b:
         rows_a, rows_b = a.results(), b.results()
         names, points = a.plan()

@@ -55,7 +55,7 @@ def test_reference_geometry_meets_kinematics(cfg):
     names = list(cfg.design_space)
     base = np.array([list(design_vector(cfg).values())])
     geo = geometry_batch(cfg, names, base)
-    a, b, c = cfg.leg.a, cfg.leg.b, cfg.leg.c
+    a, b = cfg.leg.a, cfg.leg.b
     assert geo["alpha_deg"][0] == pytest.approx(hand_alpha_deg(a, b), abs=1e-9)
     assert geo["alpha_deg"][0] == pytest.approx(8.6274, abs=1e-3)
     assert geo["l_max"][0] == pytest.approx(math.hypot(4.05 - 1.12, -1.10 - 1.75), abs=1e-12)

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config import Config, apply_design, design_vector
+from ..config import Config, apply_design
 from ..errors import RlvError
 from .co import CollaborativeOptimization, CoResult, Subject
 
@@ -531,7 +531,3 @@ def nearest_consistent(problem: LandingProblem, z, margins: Mapping[str, float] 
     u = np.clip(result.x, 0.0, 1.0)
     return lower + u * span, bool(np.all(slack(u) >= -1e-9))
 
-
-def baseline_design(cfg: Config) -> dict[str, float]:
-    """The config's own design (the hand-iterated baseline of Table 12)."""
-    return design_vector(cfg)
