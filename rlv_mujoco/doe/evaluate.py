@@ -106,8 +106,7 @@ def evaluate_sample(raw_config: dict, design: dict, conditions: list[str]) -> li
 
 
 def _prepare_simulation() -> None:
-    """Import the geometry and the landing, and load the native laws, in a fresh worker."""
-    from ..geometry import geometry  # noqa: F401
+    """Import the landing (and with it the geometry) and load the native laws, in a fresh worker."""
     from ..landing import load_native_laws
 
     load_native_laws()
