@@ -111,6 +111,21 @@ def _table(title: str, rows: list[tuple[str, str, str]]) -> Table:
     return table
 
 
+# --- config --------------------------------------------------------------------------------------
+
+
+@command("config")
+def config_(config: ConfigArg, set_: SetOpt = None, json_: JsonOpt = None) -> None:
+    """Print the config a run uses, overrides applied, as TOML (defaults shown as comments); it
+    loads back to the same config. Every key is described in docs/config.md."""
+    from .configdoc import config_defaults, config_toml
+
+    cfg = _load(config, set_)
+    typer.echo(config_toml(cfg), nl=False, err=json_ == "-")
+    _write_json(json_, {"source": cfg.source, "digest": cfg.digest(), "config": cfg.raw,
+                        "defaults": config_defaults(cfg)})
+
+
 # --- geometry / model -----------------------------------------------------------------------------
 
 

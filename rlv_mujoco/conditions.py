@@ -25,9 +25,7 @@ The library prints nothing: pass ``progress(done, total)`` to follow a long run.
 
 from __future__ import annotations
 
-import json
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -39,6 +37,7 @@ from .config import CONDITION_DIMENSIONS, Config, ConditionSpace, config_from_di
 from .errors import ConfigError, RlvError
 from .landing import load_native_laws, simulate
 from .parallel import check_workers, map_batches
+from .tomlwriter import toml_key, toml_value
 from .vehicle import TIMESTEP
 
 Progress = Callable[[int, int], None]
@@ -273,7 +272,6 @@ def sweep(
 # --- writing the critical conditions as TOML -------------------------------------------------
 
 
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 _UNITS = {"a_max": "m/s^2", "f_max": "N", "s_max": "m", "c_min": "m", "tilt_max_deg": "deg"}
 _WORDS = {"a_max": "largest a_max", "f_max": "largest f_max", "s_max": "largest s_max",
           "c_min": "smallest c_min", "tilt_max_deg": "largest tilt"}
@@ -291,24 +289,13 @@ def critical_conditions(result: SweepResult, prefix: str = "critical_") -> dict[
     return out
 
 
-def _toml_key(key: str) -> str:
-    return key if _BARE_KEY.match(key) else json.dumps(key)
-
-
-def _toml_value(where: str, value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            raise RlvError(f"{where}: cannot write a non-finite number {value} to TOML")
-        return repr(float(f"{value:.6g}"))
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)  # a JSON string is a TOML basic string
+def _rounded(value: Any) -> Any:
+    """Floats to 6 significant digits, for conditions a person reads and pastes."""
+    if isinstance(value, float) and math.isfinite(value):
+        return float(f"{value:.6g}")
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(f"{where}[{i}]", v) for i, v in enumerate(value)) + "]"
-    raise RlvError(f"{where}: cannot write {type(value).__name__} to TOML (numbers and strings only)")
+        return [_rounded(v) for v in value]
+    return value
 
 
 def conditions_to_toml(conditions: Mapping[str, Mapping[str, Any]], header: str = "") -> str:
@@ -317,9 +304,9 @@ def conditions_to_toml(conditions: Mapping[str, Mapping[str, Any]], header: str 
     for name, table in conditions.items():
         if lines:
             lines.append("")
-        lines.append(f"[conditions.{_toml_key(name)}]")
+        lines.append(f"[conditions.{toml_key(name)}]")
         for key, value in table.items():
-            lines.append(f"{_toml_key(key)} = {_toml_value(f'conditions.{name}.{key}', value)}")
+            lines.append(f"{toml_key(key)} = {toml_value(f'conditions.{name}.{key}', _rounded(value))}")
     return "\n".join(lines) + "\n"
 
 

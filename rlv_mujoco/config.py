@@ -19,104 +19,172 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .errors import ConfigError
+from .tomlwriter import format_number
 
 # --- field declarations ---------------------------------------------------------------------
+# Every key of every table is declared once, here: its type (the annotation), unit, allowed range,
+# default and meaning. The validation below reads the same metadata, and docs/config.md is
+# generated from it (rlv_mujoco/configdoc.py), so the reference page and the checks cannot
+# disagree. Ranges are generous enough for other vehicles (a small test lander to a heavy
+# booster) and refuse what no landing gear has: a contact stiffness of 1e-3 N/m, a touchdown at
+# 1e6 m/s.
 
-POSITIVE = "positive"
-NONNEG = "nonnegative"
-ANY = "any"
-UNIT = "unit"  # 0 < x <= 1
+
+@dataclass(frozen=True)
+class Range:
+    """An allowed interval, written as in mathematics: ``"(0, 1]"``, ``"[0, 0.5)"``, ``"[-45, 45]"``.
+
+    A round bracket excludes its end; ``inf`` leaves a side open (``"(0, inf)"``: positive).
+    """
+
+    low: float = -math.inf
+    high: float = math.inf
+    low_closed: bool = True
+    high_closed: bool = True
+
+    @classmethod
+    def parse(cls, text: str) -> Range:
+        text = text.strip()
+        if text == "any":
+            return cls()
+        if len(text) < 5 or text[0] not in "([" or text[-1] not in ")]" or text.count(",") != 1:
+            raise ValueError(f"not an interval: {text!r} (write e.g. '(0, 1]')")
+        low, high = (float(part) for part in text[1:-1].split(","))
+        if not low < high:
+            raise ValueError(f"empty interval: {text!r}")
+        return cls(low, high, text[0] == "[", text[-1] == "]")
+
+    def __contains__(self, value: float) -> bool:
+        above = value >= self.low if self.low_closed else value > self.low
+        below = value <= self.high if self.high_closed else value < self.high
+        return above and below
+
+    def __str__(self) -> str:
+        if self.low == -math.inf and self.high == math.inf:
+            return "any"
+        if self.high == math.inf:
+            return f"{'>=' if self.low_closed else '>'} {format_number(self.low)}"
+        if self.low == -math.inf:
+            return f"{'<=' if self.high_closed else '<'} {format_number(self.high)}"
+        low, high = format_number(self.low), format_number(self.high)
+        return f"{'[' if self.low_closed else '('}{low}, {high}{']' if self.high_closed else ')'}"
+
+    def describe(self) -> str:
+        """For an error message: ``must be > 0``, ``must be in [1000, 1e+13]``."""
+        text = str(self)
+        return f"must be {text}" if text[0] in "<>" else f"must be in {text}"
 
 
-def _f(check: str = ANY, default: Any = dataclasses.MISSING, doc: str = "") -> Any:
-    return field(default=default, metadata={"check": check, "doc": doc})
+def _f(unit: str = "", allowed: str = "any", doc: str = "", *, default: Any = dataclasses.MISSING,
+       choices: tuple[str, ...] | None = None) -> Any:
+    """A config field: its unit, allowed range (:class:`Range` text) or choices, and meaning."""
+    metadata = {"unit": unit, "range": Range.parse(allowed), "choices": choices, "doc": doc}
+    return field(default=default, metadata=metadata)
 
 
 @dataclass(frozen=True)
 class Vehicle:
-    radius: float = _f(POSITIVE)
-    mass: float = _f(POSITIVE)
-    cg_height: float = _f(POSITIVE)
-    inertia: tuple[float, float, float] = _f(POSITIVE)
-    legs: int = _f(POSITIVE)
-    gravity: float = _f(POSITIVE)
+    radius: float = _f("m", "[0.05, 20]", "Body radius R; the bottom rim is the circle of this radius.")
+    mass: float = _f("kg", "[1, 1e7]", "Upper mass: body, upper parts of the pillars, half of each shell.")
+    cg_height: float = _f("m", "(0, 200]", "Centre of mass above the origin O (centre of the bottom), along the axis.")
+    inertia: tuple[float, float, float] = _f(
+        "kg m^2", "(0, 1e11]", "Principal moments about the CG in the paper frame: x (lateral), y (axial), z (lateral).")
+    legs: int = _f("", "[3, 8]", "Number of legs, evenly spaced (leg i at i * 360/legs deg, leg 0 on +x). "
+                   "This version models four-leg vehicles only: other counts are refused.")
+    gravity: float = _f("m/s^2", "(0, 30]", "Gravitational acceleration (9.81 on Earth, 3.71 on Mars, 1.62 on the Moon).")
 
 
 @dataclass(frozen=True)
 class Leg:
-    a: tuple[float, float, float] = _f()
-    b: tuple[float, float, float] = _f()
-    c: tuple[float, float, float] = _f()
-    lower_mass: float = _f(POSITIVE)
-    lower_inertia: float = _f(POSITIVE)
-    pad_radius: float = _f(POSITIVE)
+    a: tuple[float, float, float] = _f(
+        "m", "[-100, 100]", "Hard point A, the pillar's upper hinge on the body (x, y, z); x within vehicle.radius.")
+    b: tuple[float, float, float] = _f(
+        "m", "[-100, 100]", "Hard point B, the shell's hinge on the body (x, y, 0), hinge axis along z; "
+        "x within vehicle.radius.")
+    c: tuple[float, float, float] = _f(
+        "m", "[-100, 100]", "Hard point C, the footpad joint with the leg deployed and locked, stroke 0 (x, y, 0); "
+        "x beyond vehicle.radius.")
+    lower_mass: float = _f("kg", "(0, 1e6]", "Lower mass (piston, half shell, footpad), lumped at C.")
+    lower_inertia: float = _f("kg m^2", "(0, 1e8]", "Moment of inertia of the lower mass about C, on each axis.")
+    pad_radius: float = _f("m", "(0, 10]", "Radius of the footpad's contact sphere, centred at C.")
 
 
 @dataclass(frozen=True)
 class Sleeve:
-    lock_length: float = _f(POSITIVE)
-    cap_length: float = _f(NONNEG)
+    lock_length: float = _f("m", "(0, 10]", "Overlap L_lock kept by each lock between two of the three sleeves.")
+    cap_length: float = _f("m", "[0, 10]", "Cap L_cap on the first-stage sleeve.")
 
 
 @dataclass(frozen=True)
 class Damper:
-    air_area: float = _f(POSITIVE)
-    p0: float = _f(POSITIVE)
-    v0: float = _f(POSITIVE)
-    gamma: float = _f(POSITIVE)
-    p_atm: float = _f(NONNEG)
-    oil_area: float = _f(POSITIVE)
-    orifice_comp: float = _f(POSITIVE)
-    orifice_ext: float = _f(POSITIVE)
-    cd: float = _f(UNIT)
-    rho: float = _f(POSITIVE)
-    seal_mu: float = _f(NONNEG)
-    seal_diameter: float = _f(POSITIVE)
-    seal_modulus: float = _f(POSITIVE)
-    seal_poisson: float = _f(NONNEG)
-    seal_squeeze: float = _f(NONNEG)
-    seal_v: float = _f(POSITIVE)
-    stroke_limit: float = _f(POSITIVE)
-    stop_stiffness: float = _f(POSITIVE)
+    air_area: float = _f("m^2", "(0, 2]", "Piston area that compresses the air.")
+    p0: float = _f("Pa", "(0, 2e8]", "Initial air pressure (absolute) at stroke 0; must exceed p_atm.")
+    v0: float = _f("m^3", "(0, 10]", "Initial air volume at stroke 0; at least air_area * stroke_limit.")
+    gamma: float = _f("", "(1, 2]", "Polytropic exponent of the air (1.4 adiabatic; 1 itself is refused: "
+                      "the stored-energy formula divides by gamma - 1).")
+    p_atm: float = _f("Pa", "[0, 2e5]", "Ambient pressure on the other side of the piston (0 in vacuum).")
+    oil_area: float = _f("m^2", "(0, 2]", "Area that pushes oil through the orifice.")
+    orifice_comp: float = _f("m^2", "(0, 1]", "Orifice area in compression (stroke rate >= 0).")
+    orifice_ext: float = _f("m^2", "(0, 1]", "Orifice area in extension (stroke rate < 0).")
+    cd: float = _f("", "(0, 1]", "Discharge (contraction) coefficient of the orifice.")
+    rho: float = _f("kg/m^3", "[100, 2e4]", "Oil density.")
+    seal_mu: float = _f("", "[0, 2]", "Friction coefficient of the seal ring on the envelope.")
+    seal_diameter: float = _f("m", "(0, 5]", "Outer diameter of the seal ring.")
+    seal_modulus: float = _f("Pa", "(0, 1e12]", "Elastic modulus of the seal ring.")
+    seal_poisson: float = _f("", "[0, 0.5)", "Poisson ratio of the seal ring.")
+    seal_squeeze: float = _f("m", "[0, 0.1]", "Precompression (squeeze) of the seal ring.")
+    seal_v: float = _f("m/s", "(0, 10]", "Velocity scale of the seal's smoothed friction sign, tanh(S'/seal_v).")
+    stroke_limit: float = _f("m", "(0, 20]", "Stroke at which the piston bottoms on the envelope.")
+    stop_stiffness: float = _f("N/m", "[1e3, 1e13]", "Stiffness of the piston/envelope stops at both ends of the "
+                               "stroke (the lock below stroke 0, bottoming past stroke_limit).")
 
 
 @dataclass(frozen=True)
 class Contact:
-    stiffness: float = _f(POSITIVE)
-    exponent: float = _f(POSITIVE)
-    damping: float = _f(NONNEG)
-    depth: float = _f(POSITIVE)
-    mu_static: float = _f(NONNEG)
-    mu_dynamic: float = _f(NONNEG)
-    v_static: float = _f(POSITIVE)
-    v_dynamic: float = _f(POSITIVE)
+    stiffness: float = _f("N/m^exponent", "[1e3, 1e13]", "IMPACT stiffness k of the footpad-ground contact.")
+    exponent: float = _f("", "[1, 3]", "IMPACT force exponent e (1.5: Hertz contact of a sphere).")
+    damping: float = _f("N s/m", "[0, 1e9]", "IMPACT damping c_max, reached at the penetration depth.")
+    depth: float = _f("m", "(0, 0.1]", "Penetration at which the full damping applies (STEP from 0).")
+    mu_static: float = _f("", "[0, 3]", "Static friction coefficient (reached at slip speed v_static).")
+    mu_dynamic: float = _f("", "[0, 3]", "Dynamic friction coefficient (from slip speed v_dynamic on); "
+                           "at most mu_static.")
+    v_static: float = _f("m/s", "(0, 10]", "Slip speed of the static friction peak; below v_dynamic.")
+    v_dynamic: float = _f("m/s", "(0, 10]", "Slip speed from which the dynamic coefficient applies.")
 
 
 @dataclass(frozen=True)
 class Requirements:
-    alpha_max_deg: float = _f(POSITIVE)
-    accel_max: float = _f(POSITIVE)
-    stroke_max: float = _f(POSITIVE)
-    clearance_min: float = _f(NONNEG)
-    margin_min: float = _f(ANY)
-    tipping_limit_deg: float = _f(POSITIVE)
+    alpha_max_deg: float = _f("deg", "(0, 90]", "Largest dead-point angle alpha.")
+    accel_max: float = _f("m/s^2", "(0, 1000]", "Largest peak body acceleration a_max.")
+    stroke_max: float = _f("m", "(0, 20]", "Largest peak stroke s_max of any leg.")
+    clearance_min: float = _f("m", "[0, 100]", "Smallest clearance c_min between the vehicle bottom and the ground.")
+    margin_min: float = _f("m", "[-10, 10]", "Smallest sleeve length margin e = L_min - L_ret.")
+    tipping_limit_deg: float = _f("deg", "(0, 90]", "Tilt of the axis beyond which a landing counts as a tip-over.")
 
 
 @dataclass(frozen=True)
 class Condition:
     """A landing condition: a touchdown (velocities, slope, tilt) or a drop test (pad heights)."""
 
-    duration: float = _f(POSITIVE)
-    description: str = _f(ANY, "")
-    v_vertical: float = _f(ANY, 0.0)
-    v_horizontal: float = _f(NONNEG, 0.0)
-    heading_deg: float = _f(ANY, 0.0)
-    slope_deg: float = _f(ANY, 0.0)
-    slope_heading_deg: float = _f(ANY, 0.0)
-    pitch_deg: float = _f(ANY, 0.0)
-    pitch_heading_deg: float = _f(ANY, 0.0)
-    friction_scale: float = _f(NONNEG, 1.0)
-    pad_heights: tuple[float, ...] | None = _f(NONNEG, None)
+    duration: float = _f("s", "(0, 60]", "Simulated time from touchdown (or release).")
+    description: str = _f("", "any", "Free text.", default="")
+    v_vertical: float = _f("m/s", "[0, 50]", "Vertical speed at touchdown, downward. Required in a touchdown.",
+                           default=0.0)
+    v_horizontal: float = _f("m/s", "[0, 50]", "Horizontal speed at touchdown, along heading_deg.", default=0.0)
+    heading_deg: float = _f("deg", "[-360, 360]", "Direction of the horizontal velocity: 0 toward leg 0, "
+                            "45 between legs 0 and 1.", default=0.0)
+    slope_deg: float = _f("deg", "(-45, 45)", "Ground slope.", default=0.0)
+    slope_heading_deg: float = _f("deg", "[-360, 360]", "Downhill direction of the slope: 0 toward leg 0.",
+                                  default=0.0)
+    pitch_deg: float = _f("deg", "(-45, 45)", "Tilt of the vehicle axis from the vertical at touchdown.", default=0.0)
+    pitch_heading_deg: float = _f("deg", "[-360, 360]", "Direction the axis leans toward: 0 toward leg 0.",
+                                  default=0.0)
+    friction_scale: float = _f("", "[0, 10]", "Factor on contact.mu_static and mu_dynamic in this condition.",
+                               default=1.0)
+    pad_heights: tuple[float, ...] | None = _f(
+        "m", "[0, 100]", "A drop test instead of a touchdown: each footpad's height above the ground at release, "
+        "legs 0, 1, ... (one per leg); the vehicle starts at rest. A drop condition takes only pad_heights, "
+        "duration and description.", default=None)
 
     @property
     def is_drop(self) -> bool:
@@ -135,7 +203,7 @@ class ConditionSpace:
     """Bounds of the sweep over landing conditions; a dimension with low == high is fixed.
 
     Dimensions missing from the table are fixed at the Condition defaults (0, friction_scale 1);
-    v_vertical is required.
+    v_vertical is required. Its keys are documented by :func:`_condition_space_keys`.
     """
 
     bounds: Mapping[str, tuple[float, float]]  # every name of CONDITION_DIMENSIONS
@@ -158,13 +226,18 @@ GROUND_KINDS = ("plane", "hfield")
 class Ground:
     """The ground: MuJoCo plane (default), or a height field from an NPY file or generated."""
 
-    kind: str = "plane"
-    file: str | None = None                # NPY of heights (nrow along y, ncol along x), metres
-    size: tuple[float, float] = (10.0, 10.0)  # half extents x, y of the height field, m
-    amplitude: float = 0.0                 # generated roughness: largest |height| from the mean, m
-    wavelength: float = 2.0                # generated roughness: central wavelength, m
-    seed: int = 0                          # generated roughness: random phases and directions
-    resolution: float = 0.1                # generated roughness: grid spacing, m
+    kind: str = _f("", "any", "A level or sloped plane, or a height field (hfield).", default="plane",
+                   choices=GROUND_KINDS)
+    file: str | None = _f("", "any", "Height field: NPY of heights in metres (rows along y, columns along x), "
+                          "relative to the config file. Without it the heights are generated.", default=None)
+    size: tuple[float, float] = _f("m", "(0, 1000]", "Height field: half extents along x and y.",
+                                   default=(10.0, 10.0))
+    amplitude: float = _f("m", "[0, 10]", "Generated roughness: largest |height| from the mean.", default=0.0)
+    wavelength: float = _f("m", "(0, 1000]", "Generated roughness: central wavelength.", default=2.0)
+    seed: int = _f("", "[0, 4294967295]", "Generated roughness: seed of the random phases and directions.",
+                   default=0)
+    resolution: float = _f("m", "(0, 100]", "Generated roughness: grid spacing; at most half of size, and at "
+                           "most 4 million cells.", default=0.1)
 
 
 @dataclass(frozen=True)
@@ -202,8 +275,140 @@ SECTIONS: dict[str, type] = {
     "contact": Contact,
     "requirements": Requirements,
 }
-# Tables other modules may add (condition sweeps, terrain); kept as plain dicts in raw.
-OPTIONAL_TABLES: set[str] = {"condition_space", "ground", "doe", "optimize"}
+
+
+# --- the tables, as docs/config.md lists them ------------------------------------------------
+
+
+@dataclass(frozen=True)
+class KeyDoc:
+    """One key of a table as the config reference lists it."""
+
+    name: str
+    value: str     # what a value looks like: "number", "3 numbers", "[low, high]", "string"
+    unit: str
+    default: Any   # dataclasses.MISSING when the key is required
+    allowed: str
+    doc: str
+
+
+def _value_kind(f: dataclasses.Field) -> str:
+    annotation = str(f.type)
+    kinds = {"float": "number", "int": "whole number", "str": "string", "str | None": "string", "bool": "true or false"}
+    if annotation in kinds:
+        return kinds[annotation]
+    if annotation.startswith("tuple") and "..." in annotation:
+        return "list of numbers"
+    if annotation.startswith("tuple"):
+        return f"{annotation.count('float')} numbers"
+    raise TypeError(f"unhandled field type {annotation}")
+
+
+def _allowed(f: dataclasses.Field) -> str:
+    if f.metadata["choices"]:
+        return "one of " + ", ".join(f'"{choice}"' for choice in f.metadata["choices"])
+    text = str(f.metadata["range"])
+    if _value_kind(f) in ("string", "true or false"):
+        return "any" if text == "any" else text
+    return f"each {text}" if "numbers" in _value_kind(f) and text != "any" else text
+
+
+def key_doc(f: dataclasses.Field, **changes: Any) -> KeyDoc:
+    """A field's entry in the reference (``changes`` override parts of it)."""
+    values = {"name": f.name, "value": _value_kind(f), "unit": f.metadata["unit"], "default": f.default,
+              "allowed": _allowed(f), "doc": f.metadata["doc"]}
+    values.update(changes)
+    return KeyDoc(**values)
+
+
+def _field(cls: type, name: str) -> dataclasses.Field:
+    return {f.name: f for f in dataclasses.fields(cls)}[name]
+
+
+def _condition_space_keys() -> list[KeyDoc]:
+    defaults = {name: _field(Condition, name).default for name in CONDITION_DIMENSIONS}
+    keys = [
+        key_doc(_field(Condition, name), value="[low, high]",
+                default=dataclasses.MISSING if name == "v_vertical" else [defaults[name]] * 2,
+                allowed=f"both {_allowed(_field(Condition, name))}, low <= high",
+                doc=f"Bounds of the condition's {name} (low == high fixes it).")
+        for name in CONDITION_DIMENSIONS
+    ]
+    keys.append(key_doc(_field(Condition, "duration"), default=_field(ConditionSpace, "duration").default,
+                        doc="Simulated time of each landing of the sweep."))
+    return keys
+
+
+DROP_KEYS = ("pad_heights", "duration", "description")  # all that a drop condition takes
+
+
+def _condition_keys_in_use(values: Mapping[str, Any]) -> set[str]:
+    names = {f.name for f in dataclasses.fields(Condition)}
+    return set(DROP_KEYS) if "pad_heights" in values else names - {"pad_heights"}
+
+
+def _ground_keys_in_use(values: Mapping[str, Any]) -> set[str]:
+    if values.get("kind", _field(Ground, "kind").default) == "plane":
+        return {"kind"}
+    generated = {"amplitude", "wavelength", "seed", "resolution"}
+    names = {f.name for f in dataclasses.fields(Ground)}
+    return names - generated if "file" in values else names - {"file"}
+
+
+def _design_space_keys() -> list[KeyDoc]:
+    return [KeyDoc(
+        name="NAME", value="[low, high]", unit="of the variable", default=None,
+        allowed="low < high",
+        doc="Bounds of one design variable. NAME is a hard-point coordinate a_x, a_y, a_z, b_x, b_y, c_x, c_y "
+            "(leg.a[0] ...), a number field of a section by its name (p0, orifice_comp, lower_mass, ...) or "
+            "written section.field (damper.p0).",
+    )]
+
+
+@dataclass(frozen=True)
+class TableDecl:
+    """A table of the config: the dataclass whose fields are its keys, or a function listing the keys
+    of a table parsed by hand. ``_build`` accepts exactly the tables declared in :data:`TABLES`."""
+
+    name: str             # the TOML header: "damper", "conditions.NAME"
+    doc: str
+    required: bool = False
+    fields: type | None = None
+    keys: Any = None      # () -> list[KeyDoc], for a table parsed by hand
+    in_use: Any = None    # (values) -> the keys that apply to a table with these values (default: all)
+
+    def key_docs(self) -> list[KeyDoc]:
+        if self.fields is not None:
+            return [key_doc(f) for f in dataclasses.fields(self.fields)]
+        return self.keys()
+
+    def keys_in_use(self, values: Mapping[str, Any]) -> set[str]:
+        names = {key.name for key in self.key_docs()}
+        return names if self.in_use is None else set(self.in_use(values)) & names
+
+    @property
+    def top(self) -> str:
+        return self.name.split(".")[0]
+
+
+TABLES: tuple[TableDecl, ...] = (
+    TableDecl("vehicle", "The upper mass: one rigid body, free in 6 degrees of freedom.", True, Vehicle),
+    TableDecl("leg", "Hard points of leg 0 in the paper frame (x radial out, y up the axis, z tangential, origin "
+              "at the centre of the vehicle bottom) and the lower mass. The other legs are leg 0 turned about "
+              "the axis.", True, Leg),
+    TableDecl("sleeve", "The three telescopic sleeves of the pillar (their lengths follow from L_max).", True, Sleeve),
+    TableDecl("damper", "The oleo-pneumatic damper in each pillar: air spring, orifice, seal, stops.", True, Damper),
+    TableDecl("contact", "The footpad-ground contact: IMPACT normal force and three-band friction.", True, Contact),
+    TableDecl("requirements", "What a design must meet (kinematics and every landing).", True, Requirements),
+    TableDecl("conditions.NAME", "Named landing conditions (`rlv simulate -c NAME`): a touchdown needs v_vertical; "
+              "a drop test gives pad_heights instead.", False, Condition, in_use=_condition_keys_in_use),
+    TableDecl("condition_space", "The touchdown envelope that `rlv conditions` sweeps: [low, high] bounds of each "
+              "condition dimension.", False, keys=_condition_space_keys),
+    TableDecl("design_space", "Bounds of the design variables of the DOE and the optimisation.", False,
+              keys=_design_space_keys),
+    TableDecl("ground", "The ground: a plane (default; sloped by each condition) or a height field. A plane takes "
+              "no other key.", False, Ground, in_use=_ground_keys_in_use),
+)
 
 # --- design variables ------------------------------------------------------------------------
 
@@ -335,30 +540,35 @@ def _number(where: str, value: Any) -> float:
     return value
 
 
-def _check(where: str, value: float, check: str) -> None:
-    if check == POSITIVE and not value > 0:
-        raise ConfigError(f"{where}: must be > 0, got {value:g}")
-    if check == NONNEG and not value >= 0:
-        raise ConfigError(f"{where}: must be >= 0, got {value:g}")
-    if check == UNIT and not 0 < value <= 1:
-        raise ConfigError(f"{where}: must be in (0, 1], got {value:g}")
+def _check(where: str, value: float, f: dataclasses.Field) -> None:
+    """The field's declared range (the one docs/config.md shows)."""
+    allowed: Range = f.metadata["range"]
+    if value not in allowed:
+        unit = f" {f.metadata['unit']}" if f.metadata["unit"] else ""
+        raise ConfigError(f"{where}: {allowed.describe()}{unit}, got {format_number(value)}")
 
 
 def _convert(where: str, value: Any, f: dataclasses.Field) -> Any:
-    check = f.metadata.get("check", ANY)
     annotation = str(f.type)
-    if annotation == "str":
+    if annotation in ("str", "str | None"):
         if not isinstance(value, str):
             raise ConfigError(f"{where}: expected a string, got {value!r}")
+        choices = f.metadata["choices"]
+        if choices and value not in choices:
+            raise ConfigError(f"{where}: expected one of {', '.join(choices)}, got {value!r}")
+        return value
+    if annotation == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
         return value
     if annotation == "int":
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where}: expected a whole number, got {value!r}")
-        _check(where, value, check)
+        _check(where, value, f)
         return value
     if annotation == "float":
         number = _number(where, value)
-        _check(where, number, check)
+        _check(where, number, f)
         return number
     if annotation.startswith("tuple"):
         if not isinstance(value, list):
@@ -368,9 +578,9 @@ def _convert(where: str, value: Any, f: dataclasses.Field) -> Any:
             raise ConfigError(f"{where}: expected {length} numbers, got {len(value)}")
         numbers = tuple(_number(f"{where}[{i}]", v) for i, v in enumerate(value))
         for i, number in enumerate(numbers):
-            _check(f"{where}[{i}]", number, check)
+            _check(f"{where}[{i}]", number, f)
         return numbers
-    raise AssertionError(f"unhandled field type {annotation}")  # a bug, not user input
+    raise TypeError(f"unhandled field type {annotation}")  # a bug in the declarations, not user input
 
 
 def _section(name: str, cls: type, table: Any, *, partial_ok: bool = False) -> Any:
@@ -393,7 +603,7 @@ def _section(name: str, cls: type, table: Any, *, partial_ok: bool = False) -> A
 def _build(tree: dict) -> Config:
     if not isinstance(tree, dict):
         raise ConfigError("config: expected a TOML table")
-    known = set(SECTIONS) | {"conditions", "design_space"} | OPTIONAL_TABLES
+    known = {table.top for table in TABLES}
     for key in tree:
         if key not in known:
             raise ConfigError(f"{key}: unknown table (known: {', '.join(sorted(known))})")
@@ -415,7 +625,7 @@ def _build(tree: dict) -> Config:
         if cond.pad_heights is None and "v_vertical" not in ctable:
             raise ConfigError(f"{where}: needs v_vertical (a touchdown) or pad_heights (a drop)")
         if cond.pad_heights is not None:
-            extra = [k for k in ctable if k not in ("pad_heights", "duration", "description")]
+            extra = [k for k in ctable if k not in _condition_keys_in_use(ctable)]
             if extra:
                 raise ConfigError(f"{where}.{extra[0]}: a drop condition takes only pad_heights")
             if len(cond.pad_heights) != sections["vehicle"].legs:
@@ -423,10 +633,6 @@ def _build(tree: dict) -> Config:
                     f"{where}.pad_heights: expected {sections['vehicle'].legs} heights, "
                     f"got {len(cond.pad_heights)}"
                 )
-        if abs(cond.slope_deg) >= 45:
-            raise ConfigError(f"{where}.slope_deg: must be within (-45, 45) deg, got {cond.slope_deg:g}")
-        if abs(cond.pitch_deg) >= 45:
-            raise ConfigError(f"{where}.pitch_deg: must be within (-45, 45) deg, got {cond.pitch_deg:g}")
         conditions[cname] = cond
 
     design_table = tree.get("design_space", {})
@@ -466,7 +672,7 @@ def _condition_space(table: Any) -> ConditionSpace:
             raise ConfigError(f"condition_space.{key}: unknown key (known: {', '.join(known)})")
     if "v_vertical" not in table:
         raise ConfigError("condition_space.v_vertical: missing")
-    defaults = {name: 0.0 for name in CONDITION_DIMENSIONS} | {"friction_scale": 1.0}
+    defaults = {name: _field(Condition, name).default for name in CONDITION_DIMENSIONS}
     bounds = {}
     for name in CONDITION_DIMENSIONS:
         where = f"condition_space.{name}"
@@ -479,63 +685,26 @@ def _condition_space(table: Any) -> ConditionSpace:
         lo, hi = (_number(f"{where}[{i}]", v) for i, v in enumerate(value))
         if not lo <= hi:
             raise ConfigError(f"{where}: low must be <= high, got [{lo:g}, {hi:g}]")
-        if name in ("v_horizontal", "friction_scale") and lo < 0:
-            raise ConfigError(f"{where}: must be >= 0, got [{lo:g}, {hi:g}]")
-        if name in ("slope_deg", "pitch_deg") and max(abs(lo), abs(hi)) >= 45:
-            raise ConfigError(f"{where}: must be within (-45, 45) deg, got [{lo:g}, {hi:g}]")
+        for i, bound in enumerate((lo, hi)):
+            _check(f"{where}[{i}]", bound, _field(Condition, name))  # the condition's own range
         bounds[name] = (lo, hi)
-    duration = 1.0
+    duration = _field(ConditionSpace, "duration").default
     if "duration" in table:
-        duration = _number("condition_space.duration", table["duration"])
-        _check("condition_space.duration", duration, POSITIVE)
+        duration = _convert("condition_space.duration", table["duration"], _field(Condition, "duration"))
     return ConditionSpace(bounds=bounds, duration=duration)
 
 
 def _ground(table: Any) -> Ground:
-    if not isinstance(table, dict):
-        raise ConfigError(f"ground: expected a table, got {table!r}")
-    fields = [f.name for f in dataclasses.fields(Ground)]
-    for key in table:
-        if key not in fields:
-            raise ConfigError(f"ground.{key}: unknown key (known: {', '.join(fields)})")
-    kind = table.get("kind", "plane")
-    if kind not in GROUND_KINDS:
-        raise ConfigError(f"ground.kind: expected one of {', '.join(GROUND_KINDS)}, got {kind!r}")
-    if kind == "plane":
-        extra = [k for k in table if k != "kind"]
-        if extra:
-            raise ConfigError(f"ground.{extra[0]}: only a height field (kind = \"hfield\") takes it")
-        return Ground()
-    values: dict[str, Any] = {"kind": kind}
-    if "file" in table:
-        path = table["file"]
-        if not isinstance(path, str) or not path:
-            raise ConfigError(f"ground.file: expected a file name, got {path!r}")
-        generated = [k for k in ("amplitude", "wavelength", "seed", "resolution") if k in table]
-        if generated:
-            raise ConfigError(f"ground.{generated[0]}: not used with ground.file (a height map is given)")
-        if not Path(path).is_file():
-            raise ConfigError(f"ground.file: no such file {path}")
-        values["file"] = path
-    if "size" in table:
-        size = table["size"]
-        if not isinstance(size, list) or len(size) != 2:
-            raise ConfigError(f"ground.size: expected [half_x, half_y] in metres, got {size!r}")
-        numbers = tuple(_number(f"ground.size[{i}]", v) for i, v in enumerate(size))
-        for i, number in enumerate(numbers):
-            _check(f"ground.size[{i}]", number, POSITIVE)
-        values["size"] = numbers
-    for key, check in (("amplitude", NONNEG), ("wavelength", POSITIVE), ("resolution", POSITIVE)):
-        if key in table:
-            number = _number(f"ground.{key}", table[key])
-            _check(f"ground.{key}", number, check)
-            values[key] = number
-    if "seed" in table:
-        seed = table["seed"]
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ConfigError(f"ground.seed: expected a whole number >= 0, got {seed!r}")
-        values["seed"] = seed
-    ground = Ground(**values)
+    ground = _section("ground", Ground, table)  # types, ranges, choices, unknown keys
+    unused = [k for k in table if k not in _ground_keys_in_use(table)]
+    if unused and ground.kind == "plane":
+        raise ConfigError(f"ground.{unused[0]}: only a height field (kind = \"hfield\") takes it")
+    if unused:
+        raise ConfigError(f"ground.{unused[0]}: not used with ground.file (a height map is given)")
+    if ground.kind == "plane":
+        return ground
+    if ground.file is not None and not (ground.file and Path(ground.file).is_file()):
+        raise ConfigError(f"ground.file: no such file {ground.file!r}")
     if ground.file is None:
         cells = [2.0 * half / ground.resolution for half in ground.size]
         if min(cells) < 2:
@@ -563,8 +732,6 @@ def _cross_checks(s: dict) -> None:
             f"damper.v0: must be at least air_area * stroke_limit ({d.air_area * d.stroke_limit:g} m^3)"
             f" or the air volume vanishes before the piston bottoms, got {d.v0:g}"
         )
-    if d.seal_poisson >= 0.5:
-        raise ConfigError(f"damper.seal_poisson: must be < 0.5, got {d.seal_poisson:g}")
     if c.v_static >= c.v_dynamic:
         raise ConfigError(
             f"contact.v_static: must be < contact.v_dynamic ({c.v_dynamic:g}), got {c.v_static:g}"
