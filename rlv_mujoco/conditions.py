@@ -1,6 +1,6 @@
 """Critical landing conditions: sweep a condition space, rank the runs, find the tipping boundary.
 
-The paper (pipeline.md section 1) simulates many combined landing conditions and keeps the
+The paper (docs/method.md section 1) simulates many combined landing conditions and keeps the
 critical ones: Condition 1 where the body acceleration peaks, Condition 2 where the clearance is
 smallest and the stroke largest. Here:
 

@@ -20,7 +20,7 @@ from .config import TABLES, Config, KeyDoc, TableDecl, design_variable_path, SEC
 from .errors import ConfigError
 from .tomlwriter import toml_inline, toml_key, toml_value
 
-REFERENCE_PAGE = Path(__file__).resolve().parents[1] / "docs" / "config.md"
+REFERENCE_PAGE = Path(__file__).resolve().parents[1] / "docs/config.md"
 REGENERATE = "python -m rlv_mujoco.configdoc"
 
 _INTRO = f"""\

@@ -1,4 +1,4 @@
-"""The whole-vehicle drop test (pipeline.md section 7; the paper's Tables 10, 11 and Figs. 11-13).
+"""The whole-vehicle drop test (docs/conditions.md, "Drop test"; the paper's Tables 10, 11 and Figs. 11-13).
 
 The drop condition (``pad_heights`` under ``[conditions.*]``) releases the vehicle at rest with
 each footpad at its measured height (the pose follows by least squares, landing.initial_state).

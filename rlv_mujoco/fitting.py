@@ -1,4 +1,4 @@
-"""Surrogates of a DOE, end to end (pipeline.md section 3; the paper's Table 9 and Fig. 9).
+"""Surrogates of a DOE, end to end (docs/method.md section 4; the paper's Table 9 and Fig. 9).
 
 :func:`fit_doe` reads ``DIR/doe.sqlite`` (written by :func:`rlv_mujoco.doe.run_doe`), fits one
 RBF surrogate per landing response per condition, named ``"<condition>.<response>"`` for the

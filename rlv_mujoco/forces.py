@@ -1,4 +1,4 @@
-"""Force laws of model.md: the oleo-pneumatic damper, STEP, IMPACT and the friction law.
+"""Force laws of docs/model.md: the oleo-pneumatic damper, STEP, IMPACT and the friction law.
 
 Pure and vectorised over numpy arrays (one value per leg, or whole trajectories); they know
 nothing of MuJoCo. Compression positive: a positive strut force pushes A and C apart.
@@ -26,7 +26,7 @@ def step(x, x0: float, h0: float, x1: float, h1: float):
 
 
 def seal_breakout_force(d: Damper) -> float:
-    """F_s0: seal friction from ring squeeze pressure over its contact band (model.md)."""
+    """F_s0: seal friction from ring squeeze pressure over its contact band (docs/model.md)."""
     return (
         d.seal_mu * math.pi * d.seal_diameter * d.seal_modulus * d.seal_squeeze
         / (2.0 * (1.0 - d.seal_poisson**2))
@@ -125,7 +125,7 @@ def contact_spring_energy(penetration, c: Contact):
 
 
 def friction_coefficient(slip_speed, c: Contact, scale: float = 1.0):
-    """Three-band friction coefficient mu(s) of model.md (s >= 0), times ``scale``."""
+    """Three-band friction coefficient mu(s) of docs/model.md (s >= 0), times ``scale``."""
     s = np.asarray(slip_speed, float)
     low = -step(s, -c.v_static, c.mu_static, c.v_static, -c.mu_static)
     mid = step(s, c.v_static, c.mu_static, c.v_dynamic, c.mu_dynamic)

@@ -1,4 +1,4 @@
-"""The kinematics discipline: deploy/retract topology of one leg (model.md, "Deploy/retract").
+"""The kinematics discipline: deploy/retract topology of one leg (docs/model.md, "Deploy and retract").
 
 Pure geometry in the paper's frame of leg 0 (x radial outward, y along the axis, z tangential).
 The shell BC turns about B in the leg plane; the pillar runs from A (on the body) to the shell

@@ -136,7 +136,7 @@ def _pad_distances(vm: VehicleModel, data: mujoco.MjData) -> np.ndarray:
 
 
 def initial_state(vm: VehicleModel, cfg: Config, cond: Condition) -> mujoco.MjData:
-    """Data at touchdown (or release, for a drop) as model.md's "Landing conditions" sets it."""
+    """Data at touchdown (or release, for a drop) as docs/model.md ("Landing conditions") sets it."""
     model = vm.model
     data = mujoco.MjData(model)
     hinge = lock_hinge_angle(cfg)
@@ -539,7 +539,7 @@ def simulate(
         )
 
     axis = Rotation.from_quat(rec["qpos"][:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
-    if vm.ground_kind == "hfield":  # height of the rim above the terrain (model.md, c_min)
+    if vm.ground_kind == "hfield":  # height of the rim above the terrain (docs/model.md, c_min)
         placed = terrain.placed_height_map(model, vm.ground)
         clearance = terrain.rim_clearance_on_terrain(cfg, rec["qpos"], placed)
     else:

@@ -78,7 +78,7 @@ def plot_landing(result: LandingResult, path) -> Path:
     return _save(fig, path)
 
 
-# --- optimisation (pipeline.md section 6: Figs. 14, 15, 17) ---------------------------------------
+# --- optimisation (docs/method.md section 8: Figs. 14, 15, 17) ---------------------------------------
 
 
 def plot_pareto_fronts(fronts: dict, path, *, labels=("a_max cond1 (m/s²)", "L_max (m)"),

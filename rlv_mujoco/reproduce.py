@@ -1,4 +1,4 @@
-"""The paper end to end (pipeline.md sections 2-6): baseline, DOE, surrogates, CO with AMGA and
+"""The paper end to end (docs/method.md sections 2-10): baseline, DOE, surrogates, CO with AMGA and
 NSGA-II, the all-at-once check, verification by real landings, and a markdown report.
 
 Everything lands in one directory, with the layout of ``rlv doe --out DIR`` (``DIR/doe.sqlite``)

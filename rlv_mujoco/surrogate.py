@@ -1,4 +1,4 @@
-"""RBF surrogate models of the landing responses (pipeline.md section 3; the paper's Table 9, Fig. 9).
+"""RBF surrogate models of the landing responses (docs/method.md section 4; the paper's Table 9, Fig. 9).
 
 :class:`RBFSurrogate` is one response's model, following scikit-learn's estimator contract
 (hyperparameters in the constructor, ``fit(X, y)`` returns self, ``predict(X)`` takes arrays,

@@ -1,6 +1,6 @@
 """The MJCF generator: a four-leg vehicle built with MuJoCo's model-editing API (MjSpec).
 
-Bodies and joints as model.md describes: one free body (the upper mass, its frame origin at the
+Bodies and joints as docs/model.md describes: one free body (the upper mass, its frame origin at the
 CG, axes of the paper's leg 0: x toward leg 0, z up the axis); four shells hinged at B about the
 leg's tangential axis, each carrying the lumped lower mass at C; a spatial tendon A->C per leg
 driven by a user actuator (the damper); a pad sphere at C with MuJoCo's own contact switched off

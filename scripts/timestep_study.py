@@ -91,7 +91,7 @@ def main() -> None:
         "above (the largest change is in the table), and the energy budget closes to well under 1 %.",
         "At 4e-4 s the reference itself passes, but designs that bottom the strut on its stop in cond2",
         "move by up to a few percent, so the default is not coarser. Extrapolating the reference",
-        "cond1 a_max linearly to dt = 0 gives the independent value of model.md (34.46 m/s^2).",
+        "cond1 a_max linearly to dt = 0 gives the independent value of docs/model.md (34.46 m/s^2).",
         "",
     ]
     out = ROOT / "docs" / "timestep.md"

@@ -100,7 +100,7 @@ def test_nearest_neighbour_truncation_removes_the_crowded_one_and_keeps_extremes
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_zdt1_small_igd_at_5000_evaluations(seed):
-    # NSGA-II (pop 100) sits near IGD 0.10 at this budget (spec notes.md); AMGA reaches ~0.01.
+    # NSGA-II (pop 100) sits near IGD 0.1 at this budget (BENCHMARKS.md); AMGA reaches ~0.01.
     res = minimize(get_problem("zdt1"), AMGA(), ("n_eval", 5000), seed=seed)
     assert IGD(zdt1_front())(res.F) < 0.03
     assert res.algorithm.evaluator.n_eval == 5000

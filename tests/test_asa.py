@@ -1,4 +1,4 @@
-"""Tests of Ingber's ASA (rlv_mujoco.optim.asa), pipeline.md section 5."""
+"""Tests of Ingber's ASA (rlv_mujoco.optim.asa), docs/method.md section 7."""
 
 import numpy as np
 import pytest

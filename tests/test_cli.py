@@ -1,4 +1,4 @@
-"""The command line: JSON keys of interface.md, one-line errors with exit status 2."""
+"""The command line: the JSON keys of each command (README), one-line errors with exit status 2."""
 
 import json
 

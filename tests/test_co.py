@@ -1,4 +1,4 @@
-"""Tests of the generic collaborative optimisation (rlv_mujoco.optim.co), pipeline.md section 4."""
+"""Tests of the generic collaborative optimisation (rlv_mujoco.optim.co), docs/method.md section 5."""
 
 import importlib.util
 import math

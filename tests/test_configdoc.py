@@ -195,3 +195,28 @@ def test_inline_tables_and_lists():
     text = toml_inline("d", {"v": {"dist": "normal", "mean": 2.75, "n": 3, "ok": True, "xs": [1.0, 2]}})
     assert tomllib.loads(f"d = {text}")["d"] == {"v": {"dist": "normal", "mean": 2.75, "n": 3, "ok": True, "xs": [1.0, 2]}}
     assert toml_value("x", 3.0) == "3.0" and toml_value("x", 2e8) == "2e8" and toml_value("x", 7.2e-5) == "7.2e-5"
+
+
+# --- the documents point inside the repository -----------------------------------------------
+
+
+def test_every_markdown_reference_resolves_inside_the_repository():
+    """README, docs, code, scripts and tests name only documents that are in the repository:
+    no path out of it, every docs/NAME.md exists, and no bare name of a design document that
+    is not beside the file naming it."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    files = [root / "README.md", root / "BENCHMARKS.md", *root.glob("docs/**/*.md"), *root.glob("configs/*.toml")]
+    for folder in ("rlv_mujoco", "scripts", "benchmarks", "tests", "examples"):
+        files += [p for p in (root / folder).rglob("*") if p.suffix in (".py", ".c") and p != Path(__file__).resolve()]
+    wrong = []
+    for path in files:
+        text = path.read_text(errors="replace")
+        where = path.relative_to(root)
+        wrong += [f"{where}: {m}" for m in re.findall(r"\.\./shared\S*|shared/spec\S*", text)]
+        wrong += [f"{where}: {m}" for m in re.findall(r"\bdocs/[\w/.-]*\w\.md", text) if not (root / m).is_file()]
+        bare = re.findall(r"(?<![\w/.-])((?:model|method|config|pipeline|robust|interface|style|notes)\.md)\b", text)
+        wrong += [f"{where}: {m}" for m in bare if not (path.parent / m).is_file()]
+    assert not wrong, "documents that are not in the repository: " + "; ".join(wrong)

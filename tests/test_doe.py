@@ -129,8 +129,8 @@ def test_maximin_plan_beats_plain_lhs_and_stays_latin():
         assert sorted(np.floor(column * n).astype(int)) == list(range(n))
 
 
-def test_plan_at_the_paper_size_reaches_the_spacing_of_notes():
-    # notes.md: an ESE search reaches 0.32 for 2000 points in 8 dimensions (plain LHS: 0.134)
+def test_plan_at_the_paper_size_reaches_the_documented_spacing():
+    # docs/method.md: an ESE search reaches 0.32-0.40 for 2000 points in 8 dimensions (plain LHS: 0.13)
     result = maximin_lhs(2000, 8, seed=0, iterations=5)
     assert result.initial_min_distance < 0.16
     assert result.min_distance > 0.3

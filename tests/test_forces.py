@@ -1,4 +1,4 @@
-"""Force laws against values worked out by hand from model.md's formulas (reference damper)."""
+"""Force laws against values worked out by hand from docs/model.md's formulas (reference damper)."""
 
 import math
 
@@ -32,7 +32,7 @@ def test_oil_damping_switches_orifice(reference_cfg):
 
 def test_seal_and_stops(reference_cfg):
     d = reference_cfg.damper
-    # 0.1 * pi * 0.1 * 5.5e6 * 0.8e-3 / (2 (1 - 0.49^2)) = 90.95 N ("about 90 N", model.md)
+    # 0.1 * pi * 0.1 * 5.5e6 * 0.8e-3 / (2 (1 - 0.49^2)) = 90.95 N ("about 90 N", docs/model.md)
     assert forces.seal_breakout_force(d) == pytest.approx(90.95, rel=1e-3)
     assert forces.seal_force(1.0, d) == pytest.approx(90.95, rel=1e-3)  # tanh(100) = 1
     assert forces.seal_force(0.01, d) == pytest.approx(90.95 * math.tanh(1.0), rel=1e-3)

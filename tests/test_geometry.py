@@ -1,4 +1,4 @@
-"""The kinematics discipline against model.md's reference values and a case worked by hand."""
+"""The kinematics discipline against docs/model.md's reference values and a case worked by hand."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""One landing: the reference values of model.md, symmetry, and an independent integration."""
+"""One landing: the reference values of docs/model.md, symmetry, and an independent integration."""
 
 import math
 
@@ -11,7 +11,7 @@ from rlv_mujoco.config import with_overrides
 from rlv_mujoco.errors import GeometryError, SimulationError
 from rlv_mujoco.landing import simulate
 
-REFERENCE_COND1 = {"a_max": 34.46, "f_max": 136.6e3, "s_max": 0.1266, "c_min": 0.906}  # model.md
+REFERENCE_COND1 = {"a_max": 34.46, "f_max": 136.6e3, "s_max": 0.1266, "c_min": 0.906}  # docs/model.md
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +101,7 @@ SECOND_VEHICLE = {
 def two_coordinate_landing(cfg, v_down, t_end):
     """Symmetric vertical landing as body height z and shell angle phi, by Lagrange's equations.
 
-    Written from model.md alone (nothing from rlv_mujoco but the config values): four identical
+    Written from docs/model.md alone (nothing from rlv_mujoco but the config values): four identical
     legs, the lower mass m (inertia I) at the shell end C, the pillar A->C carrying the damper,
     the pad a sphere at C on level ground at height 0. phi is the shell angle from straight up.
     """

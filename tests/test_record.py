@@ -139,7 +139,7 @@ def test_3d_frames_follow_the_stride_and_the_body_pose(cfg, landing, tmp_path):
 
 
 def _hard_points_by_hand(cfg, qpos: np.ndarray) -> np.ndarray:
-    """World A, B and C of each leg from model.md's frames, without MuJoCo: (rows, 3, legs, 3).
+    """World A, B and C of each leg from docs/model.md's frames, without MuJoCo: (rows, 3, legs, 3).
 
     Body frame origin at the CG; a paper point (x, y, z) of leg i is x r_i + (y - h) k + z t_i;
     the shell turns about B by the hinge angle about t_i (angle 0 = deployed C).
@@ -276,7 +276,7 @@ def test_deploy_recording_verifies_and_plots_the_pillar_length(cfg, tmp_path):
     theta = np.radians(angle)
     by_hand = np.hypot(0.90 + shell * np.sin(theta) - 1.12, 0.30 + shell * np.cos(theta) - 1.75)
     np.testing.assert_allclose(length, by_hand, rtol=1e-12)
-    # From stowed (0 deg) to deployed; the shortest pillar is at the dead point (model.md values).
+    # From stowed (0 deg) to deployed; the shortest pillar is at the dead point (docs/model.md values).
     assert angle[0] == 0.0
     assert length[-1] == pytest.approx(4.0875, abs=1e-4)
     assert length.min() == pytest.approx(1.9805, abs=1e-4)

@@ -1,4 +1,4 @@
-"""RBF surrogates (pipeline.md section 3): recovery of known functions, CV choices, NaN handling,
+"""RBF surrogates (docs/method.md section 4): recovery of known functions, CV choices, NaN handling,
 save/load, accuracy numbers worked out by hand."""
 
 import json

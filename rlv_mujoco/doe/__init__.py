@@ -1,4 +1,4 @@
-"""Design of experiments (pipeline.md section 2): a maximin Latin hypercube over the design
+"""Design of experiments (docs/method.md section 2): a maximin Latin hypercube over the design
 space, every sample evaluated (kinematics and one landing per condition) on local processes
 or a Dask cluster, results in a resumable SQLite store, and main-effect sensitivity.
 

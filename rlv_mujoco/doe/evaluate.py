@@ -19,7 +19,7 @@ from typing import Any, Mapping
 from ..config import apply_design, config_from_dict
 from ..errors import RlvError
 
-# Column order of the stored results (pipeline.md section 2; interface.md JSON keys). Keys an
+# Column order of the stored results (docs/method.md section 2; the JSON keys of `rlv geometry`). Keys an
 # evaluator returns beyond these are stored too, after them.
 GEOMETRY_COLUMNS = (
     "alpha_deg", "l_max", "l_min", "l_stow", "sleeve_length", "retracted_length", "margin",

@@ -1,4 +1,4 @@
-"""Maximin Latin hypercube plans (pipeline.md section 2).
+"""Maximin Latin hypercube plans (docs/method.md section 2).
 
 A seeded Latin hypercube from :class:`scipy.stats.qmc.LatinHypercube`, improved by an
 enhanced-stochastic-evolutionary (ESE) search (Jin, Chen & Sudjianto 2005, "An efficient
@@ -18,7 +18,7 @@ share of phi_p^p (the rows in the closest pairs), which is where a swap can help
 uniformly.
 
 scipy's own ``optimization="random-cd"`` minimises a discrepancy, not the spacing, and makes the
-minimum distance worse (notes.md), so it is not used.
+minimum distance worse (docs/method.md, section 2), so it is not used.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Main-effect sensitivity by levels (the paper's Fig. 8; pipeline.md section 2).
+"""Main-effect sensitivity by levels (the paper's Fig. 8; docs/method.md section 3).
 
 Each factor's range is split into L equal levels (default 5); the main effect of the factor on
 a response is the range (max - min) of the mean response over the samples in each level. With

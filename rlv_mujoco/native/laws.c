@@ -1,4 +1,4 @@
-/* The per-step force laws of model.md as native MuJoCo callbacks.
+/* The per-step force laws of docs/model.md as native MuJoCo callbacks.
  *
  * The same laws as rlv_mujoco/forces.py (scalar_damper_law, scalar_contact_law) and the same
  * stepping as landing._Stepper, in C: MuJoCo's Python bindings install a ctypes function pointer

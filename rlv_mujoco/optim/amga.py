@@ -3,7 +3,7 @@
 Tiwari, Koch, Fadel & Deb (2008), "AMGA: an archive-based micro genetic algorithm for
 multi-objective optimization"; Tiwari, Fadel & Deb (2011), "AMGA2". The paper this project
 reproduces (Lei et al. 2022) uses it at the system level of collaborative optimisation
-(spec pipeline.md, section 5).
+(docs/method.md, section 6).
 
 One generation:
 

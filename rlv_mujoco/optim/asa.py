@@ -1,6 +1,6 @@
 """Adaptive simulated annealing (Ingber's ASA), bounded, as a scipy-style solver.
 
-Implements pipeline.md section 5 (the subject-level optimiser of the paper's collaborative
+Implements docs/method.md section 7 (the subject-level optimiser of the paper's collaborative
 optimisation). The names of the options follow Ingber's ASA options where one exists
 (``Temperature_Ratio_Scale`` -> ``temperature_ratio_scale`` and so on).
 
@@ -250,7 +250,7 @@ def asa_minimize(
             return a[0] < b[0]
         return a[0] == 0.0 and a[1] < b[1]
 
-    # Schedules (pipeline.md section 5).
+    # Schedules (docs/method.md section 7).
     m = -math.log(temperature_ratio_scale)
     n = math.log(temperature_anneal_scale)
     c_param = m * math.exp(-n / n_dim)

@@ -1,4 +1,4 @@
-"""Collaborative optimisation (Braun's CO, relaxed), generic (pipeline.md section 4).
+"""Collaborative optimisation (Braun's CO, relaxed), generic (docs/method.md, section 5).
 
 The system level chooses targets ``Z`` for all shared quantities; each subject (discipline)
 keeps a local copy ``x_i`` of the targets it uses and finds the copy closest to them that meets
@@ -24,7 +24,7 @@ can be polished by SLSQP using the post-optimality sensitivity dJ_i*/dZ = -2 (x_
 sqrt(J_i*) <= sqrt(epsilon), whose gradient does not vanish at consistency.
 
 :meth:`CollaborativeOptimization.all_at_once_problem` poses the same objectives and all
-constraints directly over Z (the check of pipeline.md section 4).
+constraints directly over Z (the check of docs/method.md, section 9).
 """
 
 from __future__ import annotations
@@ -311,7 +311,7 @@ class CollaborativeOptimization:
     bounds : sequence of (low, high) pairs
         Bounds of Z (physical units); discrepancies are measured in units of these ranges.
     epsilon : float
-        Relaxation: the system constraint is J_i*(Z) <= epsilon (pipeline.md: 1e-4).
+        Relaxation: the system constraint is J_i*(Z) <= epsilon (docs/method.md: 1e-4).
     cache_resolution : float
         Targets are rounded to this step (in scaled units) before a subject sees them; the
         rounded target is the cache key and seeds the subject's ASA.
@@ -609,7 +609,7 @@ class CollaborativeOptimization:
         for stage_epsilon in stages:
             # sqrt(eps) - sqrt(J_i*) >= 0: the same set as J_i* <= eps, but sqrt(J*) is a distance
             # to the subject's feasible set, whose gradient does not vanish near consistency
-            # (the degeneracy of J* itself, pipeline.md section 4).
+            # (the degeneracy of J* itself, docs/method.md section 5).
             root_epsilon = math.sqrt(stage_epsilon)
 
             def constraint(v, root_epsilon=root_epsilon):

@@ -1,4 +1,4 @@
-"""The landing-leg collaborative optimisation (pipeline.md sections 4 and 6).
+"""The landing-leg collaborative optimisation (docs/method.md, sections 5 and 8).
 
 Z is every design variable of ``[design_space]`` scaled to [0, 1] (the CO works on physical
 bounds, and measures discrepancies in units of each range, which is the same thing). Three
@@ -65,7 +65,7 @@ def geometry_batch(cfg: Config, names: Sequence[str], X) -> dict[str, np.ndarray
 
     ``X`` (n, len(names)) holds design variables in physical units; hard points not among
     ``names`` keep the config's values. The formulas are those of
-    :func:`rlv_mujoco.geometry.geometry` (model.md, "Deploy/retract"). ``topology`` is a
+    :func:`rlv_mujoco.geometry.geometry` (docs/model.md, "Deploy and retract"). ``topology`` is a
     continuous measure of how far a design is from a valid topology (<= 0 when valid), so a
     search can move back toward validity; alpha and margin of invalid rows are NaN.
     """
@@ -230,7 +230,7 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
                           third_objective: bool = False, epsilon: float = 1e-4,
                           max_evals: int = 250, polish_evals: int = 60,
                           cache_resolution: float = 1e-9, seed: int = 0, workers: int = 1) -> LandingProblem:
-    """The landing CO of pipeline.md section 4 on ``surrogates`` (a SurrogateSet with
+    """The landing CO of docs/method.md section 5 on ``surrogates`` (a SurrogateSet with
     ``cond1.a_max``, ``cond1.s_max``, ``cond2.a_max``, ``cond2.s_max``, ``cond2.c_min``).
 
     ``stable``: per condition, whether every DOE landing was stable; a condition that was not
@@ -384,12 +384,12 @@ def front_igd(front, reference) -> float:
     return float(IGD((reference - lo) / span)((front - lo) / span))
 
 
-# --- verification (pipeline.md section 6) -----------------------------------------------------------
+# --- verification (docs/method.md section 8) -----------------------------------------------------------
 
 
 def ideal_point_order(F) -> np.ndarray:
     """Row indices of F by Euclidean distance to the ideal point, objectives normalised to
-    [0, 1] over F (the default choice of pipeline.md section 6 first)."""
+    [0, 1] over F (the default choice of docs/method.md section 8 first)."""
     F = np.atleast_2d(np.asarray(F, float))
     lo, hi = F.min(axis=0), F.max(axis=0)
     span = np.where(hi > lo, hi - lo, 1.0)
@@ -398,7 +398,7 @@ def ideal_point_order(F) -> np.ndarray:
 
 
 def requirement_checks(cfg: Config, geometry: Mapping, landings: Mapping[str, Mapping]) -> dict[str, dict]:
-    """Every requirement of pipeline.md section 4 on real results: name -> {value, limit, ok}.
+    """Every requirement of docs/method.md section 5 on real results: name -> {value, limit, ok}.
 
     ``geometry``: the kinematics result (dict with alpha_deg, margin, valid); ``landings``:
     ``{"cond1": {...}, "cond2": {...}}`` landing results (a_max, s_max, c_min, stable).
@@ -473,7 +473,7 @@ def evaluate_design(cfg: Config, design: Mapping[str, float], simulator: Callabl
 def verify_candidates(cfg: Config, names: Sequence[str], Z, F, *, simulator: Callable | None = None,
                       max_candidates: int = 8, repair: Callable | None = None) -> Verification:
     """Simulate Pareto points for real, nearest the ideal point first, until one meets every
-    requirement (pipeline.md section 6). ``simulator(cfg, condition) -> dict`` with a_max,
+    requirement (docs/method.md section 8). ``simulator(cfg, condition) -> dict`` with a_max,
     f_max, s_max, c_min, stable (default: the MuJoCo landing). ``repair(z) -> (design, ok)``
     (e.g. :func:`nearest_consistent`) turns a CO target into the design that is simulated;
     the record keeps both (``target``, ``design``)."""
