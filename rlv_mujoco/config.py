@@ -294,7 +294,8 @@ class KeyDoc:
 
 def _value_kind(f: dataclasses.Field) -> str:
     annotation = str(f.type)
-    kinds = {"float": "number", "int": "whole number", "str": "string", "str | None": "string", "bool": "true or false"}
+    kinds = {"float": "number", "float | None": "number", "int": "whole number", "str": "string",
+             "str | None": "string", "bool": "true or false"}
     if annotation in kinds:
         return kinds[annotation]
     if annotation.startswith("tuple") and "..." in annotation:
@@ -566,7 +567,7 @@ def _convert(where: str, value: Any, f: dataclasses.Field) -> Any:
             raise ConfigError(f"{where}: expected a whole number, got {value!r}")
         _check(where, value, f)
         return value
-    if annotation == "float":
+    if annotation in ("float", "float | None"):  # TOML has no null: a given value is a number
         number = _number(where, value)
         _check(where, number, f)
         return number
@@ -663,6 +664,13 @@ def _build(tree: dict) -> Config:
     )
 
 
+def check_within_condition(where: str, name: str, low: float, high: float) -> None:
+    """Bounds [low, high] of a condition dimension (a sweep's, a dispersion's support) must lie in
+    the range a condition accepts for it."""
+    for i, bound in enumerate((low, high)):
+        _check(f"{where}[{i}]", bound, _field(Condition, name))
+
+
 def _condition_space(table: Any) -> ConditionSpace:
     if not isinstance(table, dict):
         raise ConfigError(f"condition_space: expected a table of [low, high] bounds, got {table!r}")
@@ -685,8 +693,7 @@ def _condition_space(table: Any) -> ConditionSpace:
         lo, hi = (_number(f"{where}[{i}]", v) for i, v in enumerate(value))
         if not lo <= hi:
             raise ConfigError(f"{where}: low must be <= high, got [{lo:g}, {hi:g}]")
-        for i, bound in enumerate((lo, hi)):
-            _check(f"{where}[{i}]", bound, _field(Condition, name))  # the condition's own range
+        check_within_condition(where, name, lo, hi)
         bounds[name] = (lo, hi)
     duration = _field(ConditionSpace, "duration").default
     if "duration" in table:
