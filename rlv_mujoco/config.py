@@ -182,9 +182,9 @@ class Condition:
     friction_scale: float = _f("", "[0, 10]", "Factor on contact.mu_static and mu_dynamic in this condition.",
                                default=1.0)
     pad_heights: tuple[float, ...] | None = _f(
-        "m", "[0, 100]", "A drop test instead of a touchdown: each footpad's height above the ground at release, "
+        "m", "[0, 10)", "A drop test instead of a touchdown: each footpad's height above the ground at release, "
         "legs 0, 1, ... (one per leg); the vehicle starts at rest. A drop condition takes only pad_heights, "
-        "duration and description.", default=None)
+        "duration and description. (Below 10 m: higher releases are not placed right yet.)", default=None)
 
     @property
     def is_drop(self) -> bool:
