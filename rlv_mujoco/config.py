@@ -377,6 +377,7 @@ class TableDecl:
     fields: type | None = None
     keys: Any = None      # () -> list[KeyDoc], for a table parsed by hand
     in_use: Any = None    # (values) -> the keys that apply to a table with these values (default: all)
+    absent_is_default: bool = False  # a config without the table runs with its defaults (the ground)
 
     def key_docs(self) -> list[KeyDoc]:
         if self.fields is not None:
@@ -390,6 +391,11 @@ class TableDecl:
     @property
     def top(self) -> str:
         return self.name.split(".")[0]
+
+    @property
+    def named(self) -> bool:
+        """A table of named tables, ``[conditions.NAME]``: the keys are those of each one."""
+        return self.name.endswith(".NAME")
 
 
 TABLES: tuple[TableDecl, ...] = (
@@ -408,7 +414,7 @@ TABLES: tuple[TableDecl, ...] = (
     TableDecl("design_space", "Bounds of the design variables of the DOE and the optimisation.", False,
               keys=_design_space_keys),
     TableDecl("ground", "The ground: a plane (default; sloped by each condition) or a height field. A plane takes "
-              "no other key.", False, Ground, in_use=_ground_keys_in_use),
+              "no other key.", False, Ground, in_use=_ground_keys_in_use, absent_is_default=True),
 )
 
 # --- design variables ------------------------------------------------------------------------

@@ -104,12 +104,6 @@ def _table_toml(header: str, table: TableDecl, values: Mapping[str, Any] | None)
     return lines
 
 
-def _in_force_when_absent(table: TableDecl) -> bool:
-    """A table that a config may leave out and still use, at its defaults (the ground)."""
-    keys = table.key_docs()
-    return all(key.default is not dataclasses.MISSING for key in keys) and bool(_defaulted(table, {}))
-
-
 def _defaulted(table: TableDecl, values: Mapping[str, Any]) -> list[str]:
     """The keys that apply to this table, are left out and have a default."""
     in_use = table.keys_in_use(values)
@@ -123,12 +117,12 @@ def config_toml(cfg: Config) -> str:
     raw = cfg.raw
     blocks = [[f"# {cfg.source}, resolved (config digest {cfg.digest()}); commented keys: defaults"]]
     for table in TABLES:
-        if table.top == "conditions":
-            for name, values in raw.get("conditions", {}).items():
-                blocks.append(_table_toml(f"conditions.{toml_key(name)}", table, values))
+        if table.named:
+            for name, values in raw.get(table.top, {}).items():
+                blocks.append(_table_toml(f"{table.top}.{toml_key(name)}", table, values))
         elif table.top in raw:
             blocks.append(_table_toml(table.top, table, raw[table.top]))
-        elif _in_force_when_absent(table):
+        elif table.absent_is_default:
             blocks.append(_table_toml(table.top, table, None))
     return "\n\n".join("\n".join(block) for block in blocks) + "\n"
 
@@ -138,14 +132,13 @@ def config_defaults(cfg: Config) -> dict[str, Any]:
     out: dict[str, Any] = {}
     raw = cfg.raw
     for table in TABLES:
-        if table.top == "conditions":
-            present = raw.get("conditions", {})
-        elif table.top in raw or _in_force_when_absent(table):
+        if table.named:
+            present = {f"{table.top}.{name}": values for name, values in raw.get(table.top, {}).items()}
+        elif table.top in raw or table.absent_is_default:
             present = {table.top: raw.get(table.top, {})}
         else:
             continue
-        for prefix, values in present.items():
-            where = f"conditions.{prefix}" if table.top == "conditions" else prefix
+        for where, values in present.items():
             defaults = {key.name: key.default for key in table.key_docs()}
             for name in _defaulted(table, values):
                 out[f"{where}.{name}"] = defaults[name]
