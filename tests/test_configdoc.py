@@ -176,6 +176,8 @@ def test_rlv_config_shows_defaults_and_units(reference_path):
     assert '# kind = "plane"  (default)' in text
     drop = text.split("[conditions.droptest]")[1].split("\n\n")[0]
     assert "v_vertical" not in drop  # a drop condition takes no touchdown keys
+    to_stdout = runner.invoke(app, ["config", str(reference_path), "--json", "-"])
+    assert json.loads(to_stdout.stdout)["config"]["damper"]["p0"] == 3.5e6 and "[damper]" in to_stdout.stderr
     bad = runner.invoke(app, ["config", str(reference_path), "--set", "contact.stiffness=1e-3"])
     assert bad.exit_code == 2 and "contact.stiffness" in bad.output
 
