@@ -1,8 +1,9 @@
 """Configuration: load a TOML file, apply ``--set`` overrides, validate, freeze.
 
 The config is a tree of frozen dataclasses, one per TOML table. Every field is declared once,
-with its type and the physical check it must pass; errors name the field (``damper.p0``) and the
-reason in one line. ``Config.raw`` keeps the validated plain-dict form, so a config can be sent
+with its type, unit, allowed range and meaning (docs/config.md is generated from these
+declarations, and the checks read the same ranges); errors name the field (``damper.p0``) and
+the reason in one line. ``Config.raw`` keeps the validated plain-dict form, so a config can be sent
 to a worker process, hashed, or rebuilt with changes (:func:`with_overrides`, :func:`apply_design`).
 """
 
@@ -184,7 +185,8 @@ class Condition:
     pad_heights: tuple[float, ...] | None = _f(
         "m", "[0, 10)", "A drop test instead of a touchdown: each footpad's height above the ground at release, "
         "legs 0, 1, ... (one per leg); the vehicle starts at rest. A drop condition takes only pad_heights, "
-        "duration and description. (Below 10 m: higher releases are not placed right yet.)", default=None)
+        "duration and description. Each below 10 m for now: a higher release would be placed at the wrong "
+        "height.", default=None)
 
     @property
     def is_drop(self) -> bool:
