@@ -1,5 +1,8 @@
 """Tests of Ingber's ASA (rlv_mujoco.optim.asa), docs/method.md section 7."""
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -134,3 +137,49 @@ def test_f_target_stops_early():
 def test_bad_input_raises_rlv_error_naming_the_field(kwargs, field):
     with pytest.raises(RlvError, match=field.replace("[", r"\[").replace("]", r"\]")):
         asa_minimize(lambda x: 0.0, **kwargs)
+
+
+# --- regression: the same results as before ASA was split into its parts --------------------
+
+
+def rosenbrock(x):
+    return float(np.sum(100.0 * (x[1:] - x[:-1] ** 2) ** 2 + (1 - x[:-1]) ** 2))
+
+
+def _disc_objective(x):
+    return (x[0] - 2.0) ** 2 + (x[1] - 1.0) ** 2
+
+
+_DISC = [lambda x: x[0] + x[1] - 1.0, lambda x: np.array([x[0] ** 2 + x[1] ** 2 - 4.0])]
+# (function, bounds, options) of each recorded run; together they take every branch of the
+# annealing: both polishes, none, constraints, the std cost temperature, f_target, cost repeat
+RECORDED_RUNS = {
+    "rastrigin2_seed0": (rastrigin, [(-5.12, 5.12)] * 2, dict(max_evals=1500, seed=0)),
+    "rastrigin3_seed7_nopolish": (rastrigin, [(-5.12, 5.12)] * 3, dict(max_evals=1500, seed=7, polish=False)),
+    "ackley4_seed1_nopolish": (ackley, [(-5.0, 5.0)] * 4, dict(max_evals=3000, seed=1, polish=False)),
+    "rosenbrock3_seed2": (rosenbrock, [(-2.0, 2.0)] * 3, dict(max_evals=2000, seed=2)),
+    "constrained_seed0": (_disc_objective, [(-3.0, 3.0)] * 2,
+                          dict(max_evals=800, seed=0, x0=[2.5, 2.5], constraints=_DISC)),
+    "constrained_seed3_nopolish": (_disc_objective, [(-3.0, 3.0)] * 2,
+                                   dict(max_evals=800, seed=3, x0=[2.5, 2.5], constraints=_DISC, polish=False)),
+    "rastrigin2_std_costs_seed4": (rastrigin, [(-5.12, 5.12)] * 2,
+                                   dict(max_evals=600, seed=4, number_cost_samples=-5,
+                                        acceptance_frequency_modulus=20)),
+    "sphere_f_target_seed5": (lambda x: float(np.sum(x**2)), [(-1.0, 1.0)] * 3,
+                              dict(max_evals=5000, seed=5, f_target=1e-3, polish=False)),
+    "flat_cost_repeat_seed6": (lambda x: float(np.floor(np.sum(np.abs(x)))), [(-0.5, 0.5)] * 2,
+                               dict(max_evals=5000, seed=6, acceptance_frequency_modulus=10, polish=False)),
+}
+# Recorded from commit df4d222's code (asa_minimize as one function), before the split.
+RECORDED = json.loads((Path(__file__).parent / "data" / "asa_df4d222.json").read_text())
+
+
+@pytest.mark.parametrize("name", sorted(RECORDED_RUNS))
+def test_same_result_as_recorded_before_the_split(name):
+    fun, bounds, options = RECORDED_RUNS[name]
+    result = asa_minimize(fun, bounds, **options)
+    expected = RECORDED[name]
+    np.testing.assert_allclose(result.x, expected["x"], rtol=1e-12, atol=0.0)
+    assert result.fun == pytest.approx(expected["fun"], rel=1e-12, abs=0.0)
+    for key in ("nfev", "ncev", "nit", "naccepted", "nreanneal", "status", "message"):
+        assert result[key] == expected[key], key

@@ -2,7 +2,9 @@
 same directory; the Table 12 arithmetic."""
 
 import json
+from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -36,8 +38,9 @@ def test_reproduce_quick_writes_the_report(study, reference_cfg):
     a_max = simulate(reference_cfg, "cond1", record=False).a_max
     for algorithm in ("amga", "nsga2"):
         study_ = summary["studies"][algorithm]
-        if study_["chosen"] is None:
-            continue
+        # at these sizes both algorithms do find a design meeting every requirement (the
+        # regression test below pins which one)
+        assert study_["chosen"] is not None, algorithm
         rows = {r["key"]: r for r in study_["comparison"]["table12"]}
         assert rows["a_max"]["baseline"] == pytest.approx(a_max, rel=1e-9)
         assert f"fig17_changes_{algorithm}.png" in report
@@ -98,3 +101,35 @@ def test_table12_percentages_by_hand():
 def test_optimize_needs_a_fitted_doe(tmp_path):
     missing = runner.invoke(app, ["optimize", str(tmp_path)])
     assert missing.exit_code == 2 and "doe.sqlite" in missing.output
+
+
+# Recorded from commit df4d222's code (before the study layer, the response registry and the
+# ASA split) with `rlv reproduce configs/reference.toml --quick --samples 26 --validate 0
+# --evals 60 -j 1`: the refactored code must give the same fronts, choices and tables.
+RECORDED = json.loads((Path(__file__).parent / "data" / "tiny_study_df4d222.json").read_text())
+
+
+@pytest.mark.parametrize("algorithm", ["amga", "nsga2"])
+def test_same_fronts_choices_and_tables_as_recorded(study, algorithm):
+    out, summary = study
+    expected = RECORDED["studies"][algorithm]
+    with np.load(out / f"optimize_{algorithm}.npz") as front:
+        for key in ("Z", "F", "J"):
+            np.testing.assert_allclose(front[key], np.array(expected[key]).reshape(front[key].shape),
+                                       rtol=1e-12, atol=1e-300, err_msg=key)
+            assert front[key].shape[0] == len(expected[key])
+    verification = summary["studies"][algorithm]["verification"]
+    assert verification["chosen"] == expected["chosen"]
+    assert [t["index"] for t in verification["tried"]] == expected["tried"]
+    chosen = summary["studies"][algorithm]["chosen"]
+    assert chosen["design"] == pytest.approx(expected["chosen_design"], rel=1e-12)
+    comparison = summary["studies"][algorithm]["comparison"]
+    table12 = {r["key"]: [r["baseline"], r["optimum"]] for r in comparison["table12"]}
+    table13 = {r["name"]: [r["surrogate"], r["real"]] for r in comparison["table13"]}
+    for table, recorded in ((table12, expected["table12"]), (table13, expected["table13"])):
+        assert list(table) == list(recorded)
+        for key, values in recorded.items():
+            assert table[key] == pytest.approx(values, rel=1e-12), key
+    all_at_once = json.loads((out / "all_at_once.json").read_text())["F"]
+    np.testing.assert_allclose(all_at_once, RECORDED["all_at_once_F"], rtol=1e-12)
+    assert summary["igd"] == pytest.approx(RECORDED["igd"], rel=1e-12)
