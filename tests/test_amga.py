@@ -11,7 +11,6 @@ from pymoo.indicators.igd import IGD
 from pymoo.optimize import minimize
 from pymoo.problems import get_problem
 
-from rlv_mujoco.errors import RlvError
 from rlv_mujoco.optim.amga import (
     AMGA,
     diversity,
@@ -214,6 +213,7 @@ def test_budget_is_met_exactly_when_not_a_multiple_of_the_micro_population():
         {"de_f": 0.0},
     ],
 )
-def test_bad_parameters_raise_rlv_error(kwargs):
-    with pytest.raises(RlvError):
+def test_bad_parameters_raise_value_error(kwargs):
+    # a programming error, as pymoo raises it (not an RlvError, the CLI's user mistakes)
+    with pytest.raises(ValueError, match="AMGA"):
         AMGA(**kwargs)

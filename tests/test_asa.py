@@ -1,12 +1,12 @@
 """Tests of Ingber's ASA (rlv_mujoco.optim.asa), docs/method.md section 7."""
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rlv_mujoco.errors import RlvError
 from rlv_mujoco.optim.asa import asa_minimize
 
 
@@ -134,8 +134,10 @@ def test_f_target_stops_early():
         ({"bounds": [(0.0, 1.0)], "temperature_ratio_scale": 2.0}, "temperature_ratio_scale"),
     ],
 )
-def test_bad_input_raises_rlv_error_naming_the_field(kwargs, field):
-    with pytest.raises(RlvError, match=field.replace("[", r"\[").replace("]", r"\]")):
+def test_bad_input_raises_value_error_naming_the_field(kwargs, field):
+    # a programming error, as in scipy's solvers (not an RlvError, which the CLI prints as a
+    # user's mistake)
+    with pytest.raises(ValueError, match=field.replace("[", r"\[").replace("]", r"\]")):
         asa_minimize(lambda x: 0.0, **kwargs)
 
 
@@ -183,3 +185,23 @@ def test_same_result_as_recorded_before_the_split(name):
     assert result.fun == pytest.approx(expected["fun"], rel=1e-12, abs=0.0)
     for key in ("nfev", "ncev", "nit", "naccepted", "nreanneal", "status", "message"):
         assert result[key] == expected[key], key
+
+
+def test_visiting_distribution_schedule_and_reanneal_by_hand():
+    from rlv_mujoco.optim.asa import VisitingDistribution
+
+    D = 2
+    c = -math.log(1e-5) * math.exp(-math.log(100.0) / D)  # m exp(-n / D), pipeline.md section 5
+    visiting = VisitingDistribution(np.zeros(D), np.array([1.0, 4.0]), np.random.default_rng(0),
+                                    c, 1.0 / D, 1.0)
+    visiting.k[:] = [0.0, 16.0]
+    np.testing.assert_allclose(visiting.temperatures(), [1.0, math.exp(-4.0 * c)], rtol=1e-15)
+    # every state generated stays in the box, even from a corner at high temperature
+    for _ in range(200):
+        x = visiting.visit(np.array([1.0, 0.0]), np.array([1.0, 1.0]))
+        assert 0.0 <= x[0] <= 1.0 and 0.0 <= x[1] <= 4.0
+    # sensitivities (1, 4): the insensitive parameter 0 gets 4x its temperature, 1 keeps its own
+    visiting.k[:] = [9.0, 16.0]
+    before = visiting.temperatures()
+    visiting.reanneal(np.array([1.0, 4.0]))
+    np.testing.assert_allclose(visiting.temperatures(), [min(1.0, 4.0 * before[0]), before[1]], rtol=1e-12)

@@ -9,7 +9,6 @@ import pytest
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.optimize import minimize as pymoo_minimize
 
-from rlv_mujoco.errors import RlvError
 from rlv_mujoco.optim.co import CollaborativeOptimization, Subject
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -157,14 +156,17 @@ def test_two_objective_co_front_matches_all_at_once():
     assert abs(np.median(sums) - np.median(aao_sums)) < 0.06
 
 
-def test_bad_input_raises_rlv_error():
-    with pytest.raises(RlvError, match="subject 'a'"):
+def test_bad_input_is_a_programming_error():
+    # ValueError/TypeError as in scipy and pymoo: the CLI must not print these as a user's mistake
+    with pytest.raises(ValueError, match="subject 'a'"):
         Subject("a", variables=[])
-    with pytest.raises(RlvError, match="outside"):
+    with pytest.raises(TypeError, match="subject 'a': every constraint must be callable"):
+        Subject("a", variables=[0], constraints=[1.0])
+    with pytest.raises(ValueError, match="outside"):
         CollaborativeOptimization([Subject("a", variables=[3])], [lambda z: z[0]], [(0, 1)])
-    with pytest.raises(RlvError, match="bounds"):
+    with pytest.raises(ValueError, match=r"bounds\[0\]: low 1 must be below high 0"):
         CollaborativeOptimization([Subject("a", variables=[0])], [lambda z: z[0]], [(1, 0)])
-    with pytest.raises(RlvError, match="polish"):
+    with pytest.raises(ValueError, match="polish"):
         make_co().solve(NSGA2(pop_size=4), ("n_gen", 1), polish=True)
 
 

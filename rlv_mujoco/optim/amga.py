@@ -57,8 +57,6 @@ from pymoo.util.display.multi import MultiObjectiveOutput
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 from scipy.spatial.distance import cdist
 
-from rlv_mujoco.errors import RlvError
-
 VARIATIONS = ("de", "sbx")
 
 # pymoo's DefaultDuplicateElimination threshold on the distance between decision vectors.
@@ -263,17 +261,17 @@ class AMGA(Algorithm):
     ):
         super().__init__(output=output, **kwargs)
         if int(archive_size) < 2:
-            raise RlvError(f"AMGA archive_size must be at least 2, got {archive_size}")
+            raise ValueError(f"AMGA archive_size must be at least 2, got {archive_size}")
         if micro_pop is not None and int(micro_pop) < 2:
-            raise RlvError(f"AMGA micro_pop must be at least 2, got {micro_pop}")
+            raise ValueError(f"AMGA micro_pop must be at least 2, got {micro_pop}")
         if int(initial_pop_size) < 1:
-            raise RlvError(f"AMGA initial_pop_size must be at least 1, got {initial_pop_size}")
+            raise ValueError(f"AMGA initial_pop_size must be at least 1, got {initial_pop_size}")
         if variation not in VARIATIONS:
-            raise RlvError(f"AMGA variation must be one of {VARIATIONS}, got {variation!r}")
+            raise ValueError(f"AMGA variation must be one of {VARIATIONS}, got {variation!r}")
         if not 0.0 <= de_cr <= 1.0:
-            raise RlvError(f"AMGA de_cr must be in [0, 1], got {de_cr}")
+            raise ValueError(f"AMGA de_cr must be in [0, 1], got {de_cr}")
         if not de_f > 0.0:
-            raise RlvError(f"AMGA de_f must be positive, got {de_f}")
+            raise ValueError(f"AMGA de_f must be positive, got {de_f}")
 
         self.archive_size = int(archive_size)
         self.micro_pop_requested = micro_pop
@@ -306,7 +304,7 @@ class AMGA(Algorithm):
 
     def _setup(self, problem, **kwargs):
         if problem.n_obj < 1:
-            raise RlvError("AMGA needs a problem with at least one objective")
+            raise ValueError("AMGA needs a problem with at least one objective")
         requested = self.micro_pop_requested
         self.micro_pop = int(requested) if requested is not None else 4 * problem.n_obj
 

@@ -39,7 +39,16 @@ it may be undefined elsewhere; the SLSQP polish may call it a little outside the
 as ``+inf``, a non-finite constraint as violated.
 
 This is not :func:`scipy.optimize.dual_annealing` (generalised simulated annealing with a
-single visiting temperature): ASA has per-parameter temperatures and re-annealing.
+single visiting temperature): ASA has per-parameter temperatures and re-annealing. It is laid
+out the way dual_annealing is, one job per class: :class:`ObjectiveFunWrapper` (fun and the
+constraints, counted against the budget), :class:`VisitingDistribution` (the per-parameter
+temperatures and the generating distribution), :class:`CostTemperature` (the acceptance
+temperature), :class:`EnergyState` (the current and best states), :class:`StrategyChain` (the
+annealing loop with its re-annealing) and :class:`LocalSearchWrapper` (the polish);
+:func:`asa_minimize` checks the options, assembles them and returns the OptimizeResult.
+
+Programming errors (a bad bound, option or callable) raise ValueError or TypeError, as scipy's
+solvers do.
 """
 
 from __future__ import annotations
@@ -50,40 +59,390 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.optimize import Bounds, OptimizeResult, minimize
 
-from rlv_mujoco.errors import RlvError
+from rlv_mujoco.numeric import check_bounds
 
-__all__ = ["asa_minimize"]
+__all__ = ["asa_minimize", "ObjectiveFunWrapper", "VisitingDistribution", "CostTemperature",
+           "EnergyState", "StrategyChain", "LocalSearchWrapper"]
 
 # Floor on temperatures so that 1/T stays finite in the generating distribution.
 _TEMPERATURE_FLOOR = 1e-300
 # SLSQP may end a hair outside an active constraint; the polish asks for g(x) <= -margin.
 _POLISH_MARGIN = 1e-10
 
+#: A state: (total constraint violation, cost); the cost is NaN where fun was not called.
+State = tuple[float, float]
+
 
 class _BudgetExhausted(Exception):
     """Raised inside the polish when the evaluation budget runs out."""
 
 
-def _as_bounds(bounds) -> tuple[np.ndarray, np.ndarray]:
-    if isinstance(bounds, Bounds):
-        lower, upper = np.asarray(bounds.lb, float), np.asarray(bounds.ub, float)
-    else:
+def is_better(a: State, b: State) -> bool:
+    """Feasibility first (Deb 2000): less violation wins; between feasible states, lower cost."""
+    if a[0] != b[0]:
+        return a[0] < b[0]
+    return a[0] == 0.0 and a[1] < b[1]
+
+
+# --- the objective and the constraints ----------------------------------------------------------
+
+
+class ObjectiveFunWrapper:
+    """``fun`` and the constraints, with their call counts (scipy's ObjectiveFunWrapper).
+
+    ``nfev`` counts calls of fun, ``ncev`` calls of the constraints and ``ncev_only`` the
+    constraint calls at points where fun was not called: a state costs one call either way, so
+    ``calls = nfev + ncev_only`` is what the budget counts.
+    """
+
+    def __init__(self, fun: Callable, args: tuple, constraints: list[Callable]):
+        self.fun, self.args, self.constraints = fun, args, constraints
+        self.nfev = self.ncev = self.ncev_only = 0
+
+    @property
+    def calls(self) -> int:
+        return self.nfev + self.ncev_only
+
+    def violation(self, x: np.ndarray) -> float:
+        """Total violation sum(max(g_j(x), 0)); inf if a constraint is not finite."""
+        self.ncev += 1
+        total = 0.0
+        for g in self.constraints:
+            values = g(x)
+            if isinstance(values, (float, int)):  # the common scalar case, without numpy
+                value = float(values)
+                if not math.isfinite(value):
+                    return math.inf
+                total += value if value > 0.0 else 0.0
+                continue
+            values = np.asarray(values, dtype=float).reshape(-1)
+            if not np.all(np.isfinite(values)):
+                return math.inf
+            total += float(np.sum(np.maximum(values, 0.0)))
+        return total
+
+    def cost(self, x: np.ndarray) -> float:
+        self.nfev += 1
+        value = float(self.fun(x, *self.args))
+        return value if math.isfinite(value) else math.inf
+
+    def evaluate(self, x: np.ndarray) -> State:
+        """(violation, cost) of a state; cost is NaN where infeasible (fun not called)."""
+        violation = self.violation(x) if self.constraints else 0.0
+        if violation > 0.0:
+            self.ncev_only += 1
+            return violation, math.nan
+        return 0.0, self.cost(x)
+
+
+# --- temperatures -------------------------------------------------------------------------------
+
+
+class VisitingDistribution:
+    """Per-parameter temperatures ``T_i = T_0i exp(-c k_i^(Q/D))`` and Ingber's generating
+    distribution (docs/method.md section 7); ``k_i`` counts the states generated, re-annealing
+    resets it from the sensitivities."""
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator,
+                 coefficient: float, exponent: float, initial_temperature: float):
+        self.lower, self.upper, self.span = lower, upper, upper - lower
+        self.rng = rng
+        self.coefficient, self.exponent = coefficient, exponent
+        self.initial_temperature = np.full(lower.size, float(initial_temperature))
+        self.k = np.zeros(lower.size)  # Ingber's index_parameter_generations
+
+    def temperatures(self) -> np.ndarray:
+        t = self.initial_temperature * np.exp(-self.coefficient * self.k**self.exponent)
+        return np.maximum(t, _TEMPERATURE_FLOOR)
+
+    def visit(self, x: np.ndarray, temperature: np.ndarray) -> np.ndarray:
+        """A new state from x: every component perturbed, redrawn until inside the box."""
+        lower, upper, span, rng = self.lower, self.upper, self.span, self.rng
+        log_base = np.log1p(1.0 / temperature)
+        u = rng.random(x.size)
+        step = np.sign(u - 0.5) * temperature * np.expm1(np.abs(2.0 * u - 1.0) * log_base)
+        candidate = x + step * span
+        outside = np.flatnonzero((candidate < lower) | (candidate > upper))
+        while outside.size:  # redraw only the components that left the box
+            u = rng.random(outside.size)
+            step = (np.sign(u - 0.5) * temperature[outside]
+                    * np.expm1(np.abs(2.0 * u - 1.0) * log_base[outside]))
+            trial = x[outside] + step * span[outside]
+            inside = (trial >= lower[outside]) & (trial <= upper[outside])
+            candidate[outside[inside]] = trial[inside]
+            outside = outside[~inside]
+        return candidate
+
+    def reanneal(self, sensitivities: np.ndarray) -> None:
+        """``T_i <- T_i s_max / s_i`` (capped at T_0i), by resetting k_i to match."""
+        s_max = float(np.max(sensitivities))
+        usable = sensitivities > 1e-300 * max(s_max, 1e-300)
+        if not (s_max > 0.0 and np.any(usable)):
+            return
+        new_temperature = self.temperatures()[usable] * s_max / sensitivities[usable]
+        ratio = self.initial_temperature[usable] / new_temperature
+        self.k[usable] = np.where(
+            ratio > 1.0,
+            (np.log(np.maximum(ratio, 1.0)) / self.coefficient) ** (1.0 / self.exponent),
+            1.0,
+        )
+
+
+class CostTemperature:
+    """The acceptance temperature ``T_0cost exp(-c_cost k_c^(Q_cost/D))``; ``k_c`` counts the
+    accepted states. ``T_0cost`` comes from sampled costs (Ingber's Number_Cost_Samples: the
+    mean absolute cost, or their standard deviation when ``number_cost_samples < -1``), or from
+    the first feasible cost when no sample was feasible."""
+
+    def __init__(self, coefficient: float, exponent: float, number_cost_samples: int):
+        self.coefficient, self.exponent = coefficient, exponent
+        self.number_cost_samples = number_cost_samples
+        self.initial: float | None = None
+        self.k = 0.0  # Ingber's index_cost_acceptances
+
+    def initialise(self, costs: np.ndarray) -> None:
+        if costs.size == 0:
+            self.initial = None
+            return
+        if self.number_cost_samples < -1 and costs.size > 1:
+            value = float(np.std(costs))
+        else:
+            value = float(np.mean(np.abs(costs)))
+        self.initial = value if value > 0.0 else 1.0
+
+    def accepts(self, delta: float, u: float) -> bool:
+        """Metropolis: always downhill, uphill with probability exp(-delta / T_cost)."""
+        temperature = self.initial * math.exp(-self.coefficient * self.k**self.exponent)
+        if delta <= 0.0:
+            return True
+        if math.isinf(delta) or temperature <= 0.0:
+            return False
+        return math.exp(-delta / temperature) > u
+
+    def reanneal(self, level: float) -> None:
+        """Reset k_c so that T_cost = level (capped at T_0cost), Ingber's Reanneal_Cost = 1."""
+        if math.isfinite(level) and level > 0.0:
+            level = min(level, self.initial)
+            self.k = (math.log(self.initial / level) / self.coefficient) ** (1.0 / self.exponent)
+
+
+class EnergyState:
+    """The current state of the chain and the best state seen (points and (violation, cost))."""
+
+    def __init__(self, x: np.ndarray, state: State):
+        self.current_x, self.current = x, state
+        self.best_x, self.best = x.copy(), state
+
+    def offer(self, x: np.ndarray, state: State) -> None:
+        """Keep (x, state) as the best if it beats it."""
+        if is_better(state, self.best):
+            self.best_x, self.best = x, state
+
+    def move_to(self, x: np.ndarray, state: State) -> None:
+        self.current_x, self.current = x, state
+
+    @property
+    def feasible(self) -> bool:
+        """Both the current and the best states are feasible."""
+        return self.best[0] == 0.0 and self.current[0] == 0.0
+
+
+# --- the annealing loop -------------------------------------------------------------------------
+
+
+class StrategyChain:
+    """Ingber's annealing loop on a budget of ``budget`` calls: generate a state, accept it
+    (feasibility first, Metropolis between feasible states), and every
+    ``acceptance_frequency_modulus`` accepted or ``generated_frequency_modulus`` generated states
+    re-anneal from finite-difference sensitivities at the best point, or stop when the cost has
+    repeated ``maximum_cost_repeat`` times (scipy's StrategyChain)."""
+
+    def __init__(self, objective: ObjectiveFunWrapper, visiting: VisitingDistribution,
+                 cost_temperature: CostTemperature, rng: np.random.Generator, budget: int, *,
+                 f_target: float | None, reanneal_parameters: bool, reanneal_cost: bool,
+                 acceptance_frequency_modulus: int, generated_frequency_modulus: int,
+                 delta_x: float, maximum_cost_repeat: int, cost_precision: float):
+        self.objective, self.visiting, self.cost_temperature = objective, visiting, cost_temperature
+        self.rng, self.budget, self.f_target = rng, budget, f_target
+        self.reanneal_parameters, self.reanneal_cost = reanneal_parameters, reanneal_cost
+        self.acceptance_frequency_modulus = acceptance_frequency_modulus
+        self.generated_frequency_modulus = generated_frequency_modulus
+        self.delta_x, self.maximum_cost_repeat = delta_x, maximum_cost_repeat
+        self.cost_precision = cost_precision
+        self.n_generated = self.n_accepted = self.n_reanneal = 0
+        self.status, self.message = 0, "maximum number of evaluations reached"
+        self._cost_repeat = 0
+        self._tangents_at: np.ndarray | None = None  # best point of the last sensitivities
+        self._sensitivities: np.ndarray | None = None
+
+    def _room(self) -> bool:
+        return self.objective.calls < self.budget
+
+    def reached_target(self, energy: EnergyState) -> bool:
+        return self.f_target is not None and energy.best[0] == 0.0 and energy.best[1] <= self.f_target
+
+    def start(self, x_start: np.ndarray, number_cost_samples: int) -> EnergyState:
+        """The first state and the initial cost temperature from sampled states."""
+        energy = EnergyState(x_start.copy(), self.objective.evaluate(x_start))
+        costs = [energy.current[1]] if energy.current[0] == 0.0 else []
+        for _ in range(abs(int(number_cost_samples))):
+            if not self._room() or self.reached_target(energy):
+                break
+            x_sample = self.visiting.visit(energy.current_x, self.visiting.temperatures())
+            sample = self.objective.evaluate(x_sample)
+            if sample[0] == 0.0:
+                costs.append(sample[1])
+            energy.offer(x_sample, sample)
+        self.cost_temperature.initialise(np.asarray([v for v in costs if math.isfinite(v)]))
+        return energy
+
+    def _accepts(self, energy: EnergyState, candidate: State, u: float) -> bool:
+        current = energy.current
+        if candidate[0] == 0.0 and current[0] == 0.0:
+            if self.cost_temperature.initial is None:
+                self.cost_temperature.initialise(np.asarray([candidate[1]]))
+            return self.cost_temperature.accepts(candidate[1] - current[1], u)
+        if current[0] > 0.0:
+            return candidate[0] <= current[0]
+        return False  # a feasible state never moves to an infeasible one
+
+    def run(self, energy: EnergyState) -> None:
+        """Anneal until the budget is spent, f_target is reached or the cost repeats."""
+        visiting = self.visiting
+        while self._room() and not self.reached_target(energy):
+            candidate_x = visiting.visit(energy.current_x, visiting.temperatures())
+            visiting.k += 1.0
+            self.n_generated += 1
+            candidate = self.objective.evaluate(candidate_x)
+            accepted = self._accepts(energy, candidate, self.rng.random())
+            if accepted:
+                energy.move_to(candidate_x, candidate)
+                self.n_accepted += 1
+                self.cost_temperature.k += 1.0
+            energy.offer(candidate_x, candidate)
+            if self.reached_target(energy):
+                self.status, self.message = 0, "f_target reached"
+                return
+            tick = (accepted and self.n_accepted % self.acceptance_frequency_modulus == 0) or (
+                self.n_generated % self.generated_frequency_modulus == 0)
+            if tick and energy.feasible and self._reanneal(energy):
+                return
+
+    def _reanneal(self, energy: EnergyState) -> bool:
+        """One re-annealing check; True when the cost has repeated enough to stop."""
+        if self.cost_temperature.initial is None:
+            self.cost_temperature.initialise(np.asarray([energy.current[1]]))
+        if self.maximum_cost_repeat > 0:
+            if abs(energy.current[1] - energy.best[1]) < self.cost_precision:
+                self._cost_repeat += 1
+                if self._cost_repeat >= self.maximum_cost_repeat:
+                    self.status, self.message = 0, "cost repeated maximum_cost_repeat times"
+                    return True
+            else:
+                self._cost_repeat = 0
+        self.n_reanneal += 1
+        if self.reanneal_parameters:
+            if self._tangents_at is None or not np.array_equal(self._tangents_at, energy.best_x):
+                point = energy.best_x.copy()
+                self._sensitivities = self._sensitivities_at(energy, point, energy.best[1])
+                self._tangents_at = point if self._sensitivities is not None else None
+            if self._sensitivities is not None:
+                self.visiting.reanneal(self._sensitivities)
+        if self.reanneal_cost and self.cost_temperature.initial is not None:
+            current, best = energy.current[1], energy.best[1]
+            self.cost_temperature.reanneal(max(abs(current), abs(best), abs(current - best)))
+        return False
+
+    def _sensitivities_at(self, energy: EnergyState, x: np.ndarray, cost: float) -> np.ndarray | None:
+        """Range-scaled forward-difference sensitivities |df/dx_i| (B_i - A_i) at x (a backward
+        step where the forward one leaves the box); None when the budget runs out."""
+        visiting = self.visiting
+        result = np.zeros(x.size)
+        for i in range(x.size):
+            h = self.delta_x * visiting.span[i]
+            for direction in (1.0, -1.0):
+                if not self._room():
+                    return None
+                x_step = x.copy()
+                x_step[i] = x[i] + direction * h
+                if not visiting.lower[i] <= x_step[i] <= visiting.upper[i]:
+                    continue
+                probe = self.objective.evaluate(x_step)
+                energy.offer(x_step, probe)
+                if probe[0] == 0.0 and math.isfinite(probe[1]) and math.isfinite(cost):
+                    result[i] = abs(probe[1] - cost) / h * visiting.span[i]
+                    break
+        return result
+
+
+# --- the polish -----------------------------------------------------------------------------------
+
+
+class LocalSearchWrapper:
+    """The local search from the best point within what is left of the budget (scipy's
+    LocalSearchWrapper): L-BFGS-B without constraints, SLSQP with them."""
+
+    def __init__(self, objective: ObjectiveFunWrapper, lower: np.ndarray, upper: np.ndarray,
+                 budget: int):
+        self.objective, self.lower, self.upper, self.budget = objective, lower, upper, budget
+
+    def _left(self) -> int:
+        return self.budget - self.objective.calls
+
+    def local_search(self, x_start: np.ndarray) -> tuple[np.ndarray | None, State | None]:
+        """(x, (violation, cost)) of the polished point, or (None, None) if there was no room."""
+        wrapper, lower, upper = self.objective, self.lower, self.upper
+        if self._left() < 2:
+            return None, None
+        seen: dict[bytes, tuple[np.ndarray, float]] = {}
+
+        def objective(x):
+            if self._left() <= 1:
+                raise _BudgetExhausted
+            x = np.clip(x, lower, upper)
+            wrapper.nfev += 1
+            value = float(wrapper.fun(x, *wrapper.args))
+            value = value if math.isfinite(value) else 1e300
+            if not wrapper.constraints:
+                key = x.tobytes()
+                if key not in seen or value < seen[key][1]:
+                    seen[key] = (x.copy(), value)
+            return value
+
+        def negated_constraints(x):
+            if self._left() <= 1:
+                raise _BudgetExhausted
+            x = np.clip(x, lower, upper)
+            wrapper.ncev += 1
+            wrapper.ncev_only += 1
+            values = np.concatenate([np.asarray(g(x), dtype=float).reshape(-1) for g in wrapper.constraints])
+            # The margin keeps SLSQP's answer strictly feasible despite its round-off.
+            return -np.nan_to_num(values, nan=1e300, posinf=1e300, neginf=-1e300) - _POLISH_MARGIN
+
+        box = Bounds(lower, upper)
+        result_x = None
         try:
-            pairs = np.asarray(bounds, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise RlvError(f"bounds: expected a sequence of (low, high) pairs ({exc})") from None
-        if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.shape[0] == 0:
-            raise RlvError(f"bounds: expected a sequence of (low, high) pairs, got shape {pairs.shape}")
-        lower, upper = pairs[:, 0].copy(), pairs[:, 1].copy()
-    if lower.ndim != 1 or lower.shape != upper.shape or lower.size == 0:
-        raise RlvError("bounds: lower and upper must be 1-D arrays of the same non-zero length")
-    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
-        raise RlvError("bounds: every bound must be finite")
-    bad = np.flatnonzero(~(upper > lower))
-    if bad.size:
-        i = int(bad[0])
-        raise RlvError(f"bounds[{i}]: low {lower[i]} must be below high {upper[i]}")
-    return lower, upper
+            if wrapper.constraints:
+                res = minimize(objective, x_start, method="SLSQP", bounds=box,
+                               constraints=[{"type": "ineq", "fun": negated_constraints}],
+                               options={"maxiter": 200, "ftol": 1e-14})
+            else:
+                res = minimize(objective, x_start, method="L-BFGS-B", bounds=box,
+                               options={"maxfun": max(self._left() - 1, 1)})
+            result_x = np.clip(res.x, lower, upper)
+        except _BudgetExhausted:
+            pass
+        if not wrapper.constraints:
+            if not seen:
+                return None, None
+            x_best, value = min(seen.values(), key=lambda item: item[1])
+            return x_best, (0.0, value if value < 1e300 else math.inf)
+        if result_x is None or self._left() < 2:
+            return None, None
+        return result_x, wrapper.evaluate(result_x)
+
+
+# --- the solver -----------------------------------------------------------------------------------
 
 
 def _as_constraints(constraints) -> list[Callable]:
@@ -94,8 +453,38 @@ def _as_constraints(constraints) -> list[Callable]:
     constraints = list(constraints)
     for j, g in enumerate(constraints):
         if not callable(g):
-            raise RlvError(f"constraints[{j}]: expected a callable g(x) (g(x) <= 0 feasible)")
+            raise TypeError(f"constraints[{j}]: expected a callable g(x) (g(x) <= 0 feasible)")
     return constraints
+
+
+def _check_options(max_evals, temperature_ratio_scale, temperature_anneal_scale,
+                   initial_parameter_temperature, cost_parameter_scale_ratio,
+                   acceptance_frequency_modulus, generated_frequency_modulus, delta_x) -> None:
+    if int(max_evals) != max_evals or max_evals < 2:
+        raise ValueError(f"max_evals: must be an integer >= 2, got {max_evals}")
+    if not 0.0 < temperature_ratio_scale < 1.0:
+        raise ValueError(f"temperature_ratio_scale: must be in (0, 1), got {temperature_ratio_scale}")
+    if not temperature_anneal_scale > 1.0:
+        raise ValueError(f"temperature_anneal_scale: must be > 1, got {temperature_anneal_scale}")
+    if not initial_parameter_temperature > 0.0:
+        raise ValueError("initial_parameter_temperature: must be > 0")
+    if not cost_parameter_scale_ratio > 0.0:
+        raise ValueError("cost_parameter_scale_ratio: must be > 0")
+    if acceptance_frequency_modulus < 1 or generated_frequency_modulus < 1:
+        raise ValueError("acceptance_frequency_modulus and generated_frequency_modulus: must be >= 1")
+    if not 0.0 < delta_x < 0.5:
+        raise ValueError(f"delta_x: must be in (0, 0.5), got {delta_x}")
+
+
+def _start_point(x0, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    if x0 is None:
+        return lower + rng.random(lower.size) * (upper - lower)
+    x_start = np.asarray(x0, dtype=float).reshape(-1)
+    if x_start.size != lower.size:
+        raise ValueError(f"x0: expected {lower.size} values, got {x_start.size}")
+    if np.any(x_start < lower) or np.any(x_start > upper) or not np.all(np.isfinite(x_start)):
+        raise ValueError("x0: must lie inside the bounds")
+    return x_start
 
 
 def asa_minimize(
@@ -169,36 +558,22 @@ def asa_minimize(
         ``x``, ``fun``, ``nfev`` (calls of ``fun``), ``ncev`` (calls of the constraints),
         ``nit`` (generated states), ``naccepted``, ``nreanneal``, ``maxcv`` (total constraint
         violation at ``x``), ``polished``, ``success``, ``status`` and ``message``.
+
+    Raises
+    ------
+    ValueError, TypeError
+        A bad bound, starting point, option or constraint (a programming error).
     """
-    lower, upper = _as_bounds(bounds)
-    span = upper - lower
+    pairs = check_bounds(bounds)
+    lower, upper = pairs[:, 0].copy(), pairs[:, 1].copy()
     n_dim = lower.size
     constraint_funs = _as_constraints(constraints)
-    if int(max_evals) != max_evals or max_evals < 2:
-        raise RlvError(f"max_evals: must be an integer >= 2, got {max_evals}")
+    _check_options(max_evals, temperature_ratio_scale, temperature_anneal_scale,
+                   initial_parameter_temperature, cost_parameter_scale_ratio,
+                   acceptance_frequency_modulus, generated_frequency_modulus, delta_x)
     max_evals = int(max_evals)
-    if not 0.0 < temperature_ratio_scale < 1.0:
-        raise RlvError(f"temperature_ratio_scale: must be in (0, 1), got {temperature_ratio_scale}")
-    if not temperature_anneal_scale > 1.0:
-        raise RlvError(f"temperature_anneal_scale: must be > 1, got {temperature_anneal_scale}")
-    if not initial_parameter_temperature > 0.0:
-        raise RlvError("initial_parameter_temperature: must be > 0")
-    if not cost_parameter_scale_ratio > 0.0:
-        raise RlvError("cost_parameter_scale_ratio: must be > 0")
-    if acceptance_frequency_modulus < 1 or generated_frequency_modulus < 1:
-        raise RlvError("acceptance_frequency_modulus and generated_frequency_modulus: must be >= 1")
-    if not 0.0 < delta_x < 0.5:
-        raise RlvError(f"delta_x: must be in (0, 0.5), got {delta_x}")
     rng = np.random.default_rng(seed)
-
-    if x0 is None:
-        x_start = lower + rng.random(n_dim) * span
-    else:
-        x_start = np.asarray(x0, dtype=float).reshape(-1)
-        if x_start.size != n_dim:
-            raise RlvError(f"x0: expected {n_dim} values, got {x_start.size}")
-        if np.any(x_start < lower) or np.any(x_start > upper) or not np.all(np.isfinite(x_start)):
-            raise RlvError("x0: must lie inside the bounds")
+    x_start = _start_point(x0, lower, upper, rng)
 
     if polish:
         reserve = min(max_evals // 5, 50 * (n_dim + 1)) if polish_evals is None else int(polish_evals)
@@ -206,297 +581,40 @@ def asa_minimize(
     else:
         reserve = 0
     # One call is kept back to evaluate fun at the end if no feasible point was found.
-    anneal_budget = max_evals - reserve - (1 if constraint_funs else 0)
+    kept_back = 1 if constraint_funs else 0
 
-    counts = {"nfev": 0, "ncev": 0}
-
-    def calls() -> int:
-        return counts["nfev"] + counts["ncev_only"]
-
-    counts["ncev_only"] = 0  # constraint calls at points where fun was not called
-
-    def violation_at(x: np.ndarray) -> float:
-        counts["ncev"] += 1
-        total = 0.0
-        for g in constraint_funs:
-            values = g(x)
-            if isinstance(values, (float, int)):  # the common scalar case, without numpy
-                value = float(values)
-                if not math.isfinite(value):
-                    return math.inf
-                total += value if value > 0.0 else 0.0
-                continue
-            values = np.asarray(values, dtype=float).reshape(-1)
-            if not np.all(np.isfinite(values)):
-                return math.inf
-            total += float(np.sum(np.maximum(values, 0.0)))
-        return total
-
-    def cost_at(x: np.ndarray) -> float:
-        counts["nfev"] += 1
-        value = float(fun(x, *args))
-        return value if math.isfinite(value) else math.inf
-
-    def evaluate(x: np.ndarray) -> tuple[float, float]:
-        """(violation, cost) of a state; cost is nan where infeasible (fun not called)."""
-        violation = violation_at(x) if constraint_funs else 0.0
-        if violation > 0.0:
-            counts["ncev_only"] += 1
-            return violation, math.nan
-        return 0.0, cost_at(x)
-
-    def is_better(a: tuple[float, float], b: tuple[float, float]) -> bool:
-        if a[0] != b[0]:
-            return a[0] < b[0]
-        return a[0] == 0.0 and a[1] < b[1]
-
-    # Schedules (docs/method.md section 7).
-    m = -math.log(temperature_ratio_scale)
-    n = math.log(temperature_anneal_scale)
-    c_param = m * math.exp(-n / n_dim)
-    c_cost = c_param * cost_parameter_scale_ratio
-    param_exponent = quench_parameter_scale / n_dim
-    cost_exponent = quench_cost_scale / n_dim
-    initial_temperature = np.full(n_dim, float(initial_parameter_temperature))
-    k_param = np.zeros(n_dim)  # Ingber's index_parameter_generations
-    k_cost = 0.0  # Ingber's index_cost_acceptances
-
-    def parameter_temperatures() -> np.ndarray:
-        t = initial_temperature * np.exp(-c_param * k_param**param_exponent)
-        return np.maximum(t, _TEMPERATURE_FLOOR)
-
-    def generate(x: np.ndarray, temperature: np.ndarray) -> np.ndarray:
-        log_base = np.log1p(1.0 / temperature)
-        u = rng.random(n_dim)
-        step = np.sign(u - 0.5) * temperature * np.expm1(np.abs(2.0 * u - 1.0) * log_base)
-        candidate = x + step * span
-        outside = np.flatnonzero((candidate < lower) | (candidate > upper))
-        while outside.size:  # redraw only the components that left the box
-            u = rng.random(outside.size)
-            step = (np.sign(u - 0.5) * temperature[outside]
-                    * np.expm1(np.abs(2.0 * u - 1.0) * log_base[outside]))
-            trial = x[outside] + step * span[outside]
-            inside = (trial >= lower[outside]) & (trial <= upper[outside])
-            candidate[outside[inside]] = trial[inside]
-            outside = outside[~inside]
-        return candidate
-
-    current_x = x_start.copy()
-    current = evaluate(current_x)
-    best_x, best = current_x.copy(), current
-    status, message = 0, "maximum number of evaluations reached"
-    stop = False
-
-    def reached_target() -> bool:
-        return f_target is not None and best[0] == 0.0 and best[1] <= f_target
-
-    # Initial cost temperature from sampled states (Ingber's Number_Cost_Samples).
-    sample_costs = [current[1]] if current[0] == 0.0 else []
-    for _ in range(abs(int(number_cost_samples))):
-        if calls() >= anneal_budget or reached_target():
-            break
-        x_sample = generate(current_x, parameter_temperatures())
-        sample = evaluate(x_sample)
-        if sample[0] == 0.0:
-            sample_costs.append(sample[1])
-        if is_better(sample, best):
-            best_x, best = x_sample, sample
-    finite_costs = np.asarray([v for v in sample_costs if math.isfinite(v)])
-    initial_cost_temperature = None
-
-    def set_initial_cost_temperature(costs: np.ndarray) -> float | None:
-        if costs.size == 0:
-            return None
-        if number_cost_samples < -1 and costs.size > 1:
-            value = float(np.std(costs))
-        else:
-            value = float(np.mean(np.abs(costs)))
-        return value if value > 0.0 else 1.0
-
-    initial_cost_temperature = set_initial_cost_temperature(finite_costs)
-
-    n_generated = n_accepted = n_reanneal = cost_repeat = 0
-    tangents_at = None  # best point at which sensitivities were last computed
-    sensitivities = None
-
-    def sensitivities_at(x: np.ndarray, cost: float) -> np.ndarray | None:
-        """Range-scaled forward-difference sensitivities |df/dx_i| (B_i - A_i) at x."""
-        nonlocal best_x, best
-        result = np.zeros(n_dim)
-        for i in range(n_dim):
-            h = delta_x * span[i]
-            for direction in (1.0, -1.0):
-                if calls() >= anneal_budget:
-                    return None
-                x_step = x.copy()
-                x_step[i] = x[i] + direction * h
-                if not lower[i] <= x_step[i] <= upper[i]:
-                    continue
-                probe = evaluate(x_step)
-                if is_better(probe, best):
-                    best_x, best = x_step, probe
-                if probe[0] == 0.0 and math.isfinite(probe[1]) and math.isfinite(cost):
-                    result[i] = abs(probe[1] - cost) / h * span[i]
-                    break
-        return result
-
-    while not stop and calls() < anneal_budget and not reached_target():
-        temperature = parameter_temperatures()
-        candidate_x = generate(current_x, temperature)
-        k_param += 1.0
-        n_generated += 1
-        candidate = evaluate(candidate_x)
-        u = rng.random()
-        if candidate[0] == 0.0 and current[0] == 0.0:
-            if initial_cost_temperature is None:
-                initial_cost_temperature = set_initial_cost_temperature(np.asarray([candidate[1]]))
-            cost_temperature = initial_cost_temperature * math.exp(-c_cost * k_cost**cost_exponent)
-            delta = candidate[1] - current[1]
-            if delta <= 0.0:
-                accepted = True
-            elif math.isinf(delta) or cost_temperature <= 0.0:
-                accepted = False
-            else:
-                accepted = math.exp(-delta / cost_temperature) > u
-        elif current[0] > 0.0:
-            accepted = candidate[0] <= current[0]
-        else:
-            accepted = False
-        if accepted:
-            current_x, current = candidate_x, candidate
-            n_accepted += 1
-            k_cost += 1.0
-        if is_better(candidate, best):
-            best_x, best = candidate_x, candidate
-        if reached_target():
-            status, message = 0, "f_target reached"
-            break
-
-        tick = (accepted and n_accepted % acceptance_frequency_modulus == 0) or (
-            n_generated % generated_frequency_modulus == 0
-        )
-        if not tick or best[0] > 0.0 or current[0] > 0.0:
-            continue
-        if initial_cost_temperature is None:
-            initial_cost_temperature = set_initial_cost_temperature(np.asarray([current[1]]))
-        if maximum_cost_repeat > 0:
-            if abs(current[1] - best[1]) < cost_precision:
-                cost_repeat += 1
-                if cost_repeat >= maximum_cost_repeat:
-                    status, message = 0, "cost repeated maximum_cost_repeat times"
-                    stop = True
-                    break
-            else:
-                cost_repeat = 0
-        n_reanneal += 1
-        if reanneal_parameters:
-            if tangents_at is None or not np.array_equal(tangents_at, best_x):
-                point, point_cost = best_x.copy(), best[1]
-                sensitivities = sensitivities_at(point, point_cost)
-                tangents_at = point if sensitivities is not None else None
-            if sensitivities is not None:
-                s_max = float(np.max(sensitivities))
-                usable = sensitivities > 1e-300 * max(s_max, 1e-300)
-                if s_max > 0.0 and np.any(usable):
-                    current_temperature = parameter_temperatures()
-                    new_temperature = current_temperature[usable] * s_max / sensitivities[usable]
-                    ratio = initial_temperature[usable] / new_temperature
-                    k_new = np.where(
-                        ratio > 1.0,
-                        (np.log(np.maximum(ratio, 1.0)) / c_param) ** (1.0 / param_exponent),
-                        1.0,
-                    )
-                    k_param[usable] = k_new
-        if reanneal_cost and initial_cost_temperature is not None:
-            level = max(abs(current[1]), abs(best[1]), abs(current[1] - best[1]))
-            if math.isfinite(level) and level > 0.0:
-                level = min(level, initial_cost_temperature)
-                k_cost = (math.log(initial_cost_temperature / level) / c_cost) ** (1.0 / cost_exponent)
+    # Schedules (docs/method.md section 7): c = m exp(-n / D), m = -ln(ratio), n = ln(anneal).
+    coefficient = -math.log(temperature_ratio_scale) * math.exp(-math.log(temperature_anneal_scale) / n_dim)
+    objective = ObjectiveFunWrapper(fun, args, constraint_funs)
+    visiting = VisitingDistribution(lower, upper, rng, coefficient, quench_parameter_scale / n_dim,
+                                    initial_parameter_temperature)
+    cost_temperature = CostTemperature(coefficient * cost_parameter_scale_ratio,
+                                       quench_cost_scale / n_dim, number_cost_samples)
+    chain = StrategyChain(
+        objective, visiting, cost_temperature, rng, max_evals - reserve - kept_back,
+        f_target=f_target, reanneal_parameters=reanneal_parameters, reanneal_cost=reanneal_cost,
+        acceptance_frequency_modulus=acceptance_frequency_modulus,
+        generated_frequency_modulus=generated_frequency_modulus, delta_x=delta_x,
+        maximum_cost_repeat=maximum_cost_repeat, cost_precision=cost_precision)
+    energy = chain.start(x_start, number_cost_samples)
+    chain.run(energy)
 
     polished = False
     if polish and reserve > 0:
-        polished_x, polished_state = _polish(
-            fun, args, constraint_funs, best_x, lower, upper, counts,
-            max_evals - (1 if constraint_funs else 0),
-            evaluate,
-        )
-        if polished_state is not None and is_better(polished_state, best):
-            best_x, best = polished_x, polished_state
+        search = LocalSearchWrapper(objective, lower, upper, max_evals - kept_back)
+        polished_x, polished_state = search.local_search(energy.best_x)
+        if polished_state is not None and is_better(polished_state, energy.best):
+            energy.best_x, energy.best = polished_x, polished_state
             polished = True
 
-    best_cost = best[1]
+    best_x, best = energy.best_x, energy.best
+    best_cost, status, message = best[1], chain.status, chain.message
     if best[0] > 0.0:
         # fun was never called at an infeasible point; report its value at the least-violating one.
-        best_cost = cost_at(best_x)
+        best_cost = objective.cost(best_x)
         status, message = 2, "no feasible point found"
-
     return OptimizeResult(
-        x=best_x,
-        fun=best_cost,
-        nfev=counts["nfev"],
-        ncev=counts["ncev"],
-        nit=n_generated,
-        naccepted=n_accepted,
-        nreanneal=n_reanneal,
-        maxcv=best[0],
-        polished=polished,
-        success=best[0] == 0.0,
-        status=status,
-        message=message,
+        x=best_x, fun=best_cost, nfev=objective.nfev, ncev=objective.ncev, nit=chain.n_generated,
+        naccepted=chain.n_accepted, nreanneal=chain.n_reanneal, maxcv=best[0], polished=polished,
+        success=best[0] == 0.0, status=status, message=message,
     )
-
-
-def _polish(fun, args, constraint_funs, x_start, lower, upper, counts, budget, evaluate):
-    """Local search from x_start within the remaining budget; returns (x, (violation, cost))."""
-
-    def budget_left() -> int:
-        return budget - (counts["nfev"] + counts["ncev_only"])
-
-    if budget_left() < 2:
-        return None, None
-    seen = {}
-
-    def objective(x):
-        if budget_left() <= 1:
-            raise _BudgetExhausted
-        x = np.clip(x, lower, upper)
-        counts["nfev"] += 1
-        value = float(fun(x, *args))
-        value = value if math.isfinite(value) else 1e300
-        if not constraint_funs:
-            key = x.tobytes()
-            if key not in seen or value < seen[key][1]:
-                seen[key] = (x.copy(), value)
-        return value
-
-    def negated_constraints(x):
-        if budget_left() <= 1:
-            raise _BudgetExhausted
-        x = np.clip(x, lower, upper)
-        counts["ncev"] += 1
-        counts["ncev_only"] += 1
-        values = np.concatenate([np.asarray(g(x), dtype=float).reshape(-1) for g in constraint_funs])
-        # The margin keeps SLSQP's answer strictly feasible despite its round-off.
-        return -np.nan_to_num(values, nan=1e300, posinf=1e300, neginf=-1e300) - _POLISH_MARGIN
-
-    box = Bounds(lower, upper)
-    result_x = None
-    try:
-        if constraint_funs:
-            res = minimize(objective, x_start, method="SLSQP", bounds=box,
-                           constraints=[{"type": "ineq", "fun": negated_constraints}],
-                           options={"maxiter": 200, "ftol": 1e-14})
-        else:
-            res = minimize(objective, x_start, method="L-BFGS-B", bounds=box,
-                           options={"maxfun": max(budget_left() - 1, 1)})
-        result_x = np.clip(res.x, lower, upper)
-    except _BudgetExhausted:
-        pass
-    if not constraint_funs:
-        if not seen:
-            return None, None
-        x_best, value = min(seen.values(), key=lambda item: item[1])
-        return x_best, (0.0, value if value < 1e300 else math.inf)
-    if result_x is None or budget_left() < 2:
-        return None, None
-    return result_x, evaluate(result_x)

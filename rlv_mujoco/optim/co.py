@@ -41,7 +41,7 @@ import numpy as np
 from pymoo.core.problem import Problem
 from scipy.optimize import Bounds, minimize
 
-from rlv_mujoco.errors import RlvError
+from rlv_mujoco.numeric import check_bounds
 from rlv_mujoco.optim.asa import asa_minimize
 from rlv_mujoco.parallel import start_pool
 
@@ -102,17 +102,17 @@ class Subject:
         object.__setattr__(self, "constraints", constraints)
         object.__setattr__(self, "asa_options", dict(self.asa_options))
         if not self.variables:
-            raise RlvError(f"subject {self.name!r}: needs at least one variable")
+            raise ValueError(f"subject {self.name!r}: needs at least one variable")
         if len(set(self.variables)) != len(self.variables):
-            raise RlvError(f"subject {self.name!r}: variables repeat an index")
+            raise ValueError(f"subject {self.name!r}: variables repeat an index")
         if (self.outputs is None) != (len(self.output_targets) == 0):
-            raise RlvError(f"subject {self.name!r}: outputs and output_targets go together")
+            raise ValueError(f"subject {self.name!r}: outputs and output_targets go together")
         if any(not callable(g) for g in constraints):
-            raise RlvError(f"subject {self.name!r}: every constraint must be callable")
+            raise TypeError(f"subject {self.name!r}: every constraint must be callable")
         if self.max_evals < 10:
-            raise RlvError(f"subject {self.name!r}: max_evals must be >= 10")
+            raise ValueError(f"subject {self.name!r}: max_evals must be >= 10")
         if self.polish_evals < 0:
-            raise RlvError(f"subject {self.name!r}: polish_evals must be >= 0")
+            raise ValueError(f"subject {self.name!r}: polish_evals must be >= 0")
 
     @property
     def target_indices(self) -> tuple[int, ...]:
@@ -328,33 +328,25 @@ class CollaborativeOptimization:
                  executor: str = "thread", seed: int = 0):
         self.subjects = list(subjects)
         if not self.subjects or not all(isinstance(s, Subject) for s in self.subjects):
-            raise RlvError("subjects: expected a non-empty sequence of Subject")
+            raise TypeError("subjects: expected a non-empty sequence of Subject")
         self.objectives = [objectives] if callable(objectives) else list(objectives)
         if not self.objectives or not all(callable(f) for f in self.objectives):
-            raise RlvError("objectives: expected a non-empty sequence of callables")
-        try:
-            self.bounds = np.asarray(bounds, dtype=float)
-        except (TypeError, ValueError):
-            raise RlvError("bounds: expected a sequence of (low, high) pairs") from None
-        if self.bounds.ndim != 2 or self.bounds.shape[1] != 2 or not np.all(np.isfinite(self.bounds)):
-            raise RlvError("bounds: expected a sequence of finite (low, high) pairs")
-        if np.any(self.bounds[:, 1] <= self.bounds[:, 0]):
-            raise RlvError(f"bounds[{int(np.argmax(self.bounds[:, 1] <= self.bounds[:, 0]))}]: "
-                           "low must be below high")
+            raise TypeError("objectives: expected a non-empty sequence of callables")
+        self.bounds = check_bounds(bounds)
         self.n_var = self.bounds.shape[0]
         for subject in self.subjects:
             if any(not 0 <= i < self.n_var for i in subject.target_indices):
-                raise RlvError(f"subject {subject.name!r}: an index is outside 0..{self.n_var - 1}")
+                raise ValueError(f"subject {subject.name!r}: an index is outside 0..{self.n_var - 1}")
         if len({s.name for s in self.subjects}) != len(self.subjects):
-            raise RlvError("subjects: names must be unique")
+            raise ValueError("subjects: names must be unique")
         if not epsilon >= 0.0:
-            raise RlvError(f"epsilon: must be >= 0, got {epsilon}")
+            raise ValueError(f"epsilon: must be >= 0, got {epsilon}")
         if not cache_resolution > 0.0:
-            raise RlvError("cache_resolution: must be > 0")
+            raise ValueError("cache_resolution: must be > 0")
         if executor not in ("thread", "process"):
-            raise RlvError(f"executor: expected 'thread' or 'process', got {executor!r}")
+            raise ValueError(f"executor: expected 'thread' or 'process', got {executor!r}")
         if int(n_workers) < 1:
-            raise RlvError("n_workers: must be >= 1")
+            raise ValueError("n_workers: must be >= 1")
         self.epsilon = float(epsilon)
         self.cache_resolution = float(cache_resolution)
         self.n_workers = int(n_workers)
@@ -435,10 +427,10 @@ class CollaborativeOptimization:
         subject of ``which`` (default: all subjects, in order)."""
         Z = np.atleast_2d(np.asarray(Z, dtype=float))
         if Z.shape[1] != self.n_var:
-            raise RlvError(f"Z: expected {self.n_var} columns, got {Z.shape[1]}")
+            raise ValueError(f"Z: expected {self.n_var} columns, got {Z.shape[1]}")
         which = list(range(len(self.subjects))) if which is None else [int(i) for i in which]
         if any(not 0 <= i < len(self.subjects) for i in which):
-            raise RlvError(f"subject index: expected 0..{len(self.subjects) - 1}")
+            raise ValueError(f"subject index: expected 0..{len(self.subjects) - 1}")
         scaled = (Z - self.bounds[:, 0]) / self.span
         keys = [{i: self._key(i, row) for i in which} for row in scaled]
         pending = []  # (subject index, key, precheck) still to solve
@@ -534,7 +526,7 @@ class CollaborativeOptimization:
         if polish is None:
             polish = len(self.objectives) == 1
         if polish and len(self.objectives) != 1:
-            raise RlvError("polish: only for a single objective")
+            raise ValueError("polish: only for a single objective")
         try:
             raw = pymoo_minimize(self.problem(), algorithm, termination, seed=seed, verbose=verbose)
             if raw.opt is not None and len(raw.opt) > 0:
@@ -547,7 +539,7 @@ class CollaborativeOptimization:
             if polish:
                 tight = self.epsilon if polish_epsilon is None else float(polish_epsilon)
                 if not 0.0 < tight <= self.epsilon:
-                    raise RlvError(f"polish_epsilon: must be in (0, epsilon], got {polish_epsilon}")
+                    raise ValueError(f"polish_epsilon: must be in (0, epsilon], got {polish_epsilon}")
                 z_polished = self._polish(Z[0], tight, polish_maxiter)
                 if z_polished is not None:
                     Z, polished = z_polished[None, :], True

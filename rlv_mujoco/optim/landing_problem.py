@@ -71,7 +71,7 @@ def geometry_batch(cfg: Config, names: Sequence[str], X) -> dict[str, np.ndarray
     """
     X = np.atleast_2d(np.asarray(X, dtype=float))
     if X.shape[1] != len(names):
-        raise RlvError(f"X: expected {len(names)} columns ({', '.join(names)}), got {X.shape[1]}")
+        raise ValueError(f"X: expected {len(names)} columns ({', '.join(names)}), got {X.shape[1]}")
     n = X.shape[0]
     points = {p: np.tile(np.asarray(getattr(cfg.leg, p), float), (n, 1)) for p in "abc"}
     axes = {"x": 0, "y": 1, "z": 2}
@@ -307,7 +307,7 @@ def make_algorithm(name: str, pop_size: int = 40):
     if name == "nsga2":
         from pymoo.algorithms.moo.nsga2 import NSGA2
         return NSGA2(pop_size=pop_size)
-    raise RlvError(f"algorithm: expected 'amga' or 'nsga2', got {name!r}")
+    raise ValueError(f"algorithm: expected 'amga' or 'nsga2', got {name!r}")
 
 
 def solve_co(problem: LandingProblem, algorithm: str = "amga", n_eval: int = 1200,
