@@ -10,7 +10,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Annotated, Any, Callable, Optional
+from typing import Annotated, Callable, Optional
 
 import typer
 from rich.console import Console
@@ -69,22 +69,12 @@ def _load(config: Path, overrides: list[str] | None):
     return load_config(config, parse_overrides(overrides))
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _write_json(target: str | None, payload: dict) -> None:
+    from .numeric import jsonable
+
     if target is None:
         return
-    text = json.dumps(_jsonable(payload), indent=2)
+    text = json.dumps(jsonable(payload), indent=2)
     if target == "-":
         sys.stdout.write(text + "\n")
         return
@@ -202,17 +192,23 @@ def model(
 
 
 def landing_rows(result, cfg) -> list[tuple[str, str, str]]:
-    req = cfg.requirements
-    rows = [
-        ("peak body acceleration a_max", f"{result.a_max:.2f}", f"m/s^2 at {result.t_a_max:.3f} s (<= {req.accel_max:g})"),
-        ("peak strut force f_max", f"{result.f_max / 1e3:.2f}", f"kN at {result.t_f_max:.3f} s"),
-        ("peak stroke s_max", f"{result.s_max * 1e3:.1f}", f"mm at {result.t_s_max:.3f} s (<= {req.stroke_max * 1e3:g})"),
-        ("minimum clearance c_min", f"{result.c_min * 1e3:.1f}", f"mm at {result.t_c_min:.3f} s (>= {req.clearance_min * 1e3:g})"),
-        ("peak tilt", f"{result.tilt_max_deg:.3f}", f"deg ({'stable' if result.stable else 'TIPS OVER'})"),
-        ("energy budget error", f"{100 * result.energy_error:.3f}", "%"),
-    ]
+    """One row per response of the registry (with its time and requirement), then the legs."""
+    from .responses import LANDING_RESPONSES
+
+    rows = []
+    for entry in LANDING_RESPONSES:
+        value, limit = entry.value(result), entry.limit(cfg.requirements)
+        unit = entry.display_unit + (f" at {getattr(result, entry.time):.3f} s" if entry.time else "")
+        if entry.sense in ("max", "min"):
+            unit += f" ({entry.display_limit(limit)})"
+        if entry.sense is not None and not entry.meets(value, limit):
+            unit += " FAILS"
+        rows.append((f"{entry.label} {entry.name}", entry.display(value), unit.strip()))
+    per_leg = [entry for entry in LANDING_RESPONSES if entry.per_leg]
     for i, leg in enumerate(result.legs):
-        rows.append((f"leg {i}: f_max / s_max", f"{leg['f_max'] / 1e3:.2f} / {leg['s_max'] * 1e3:.1f}", "kN / mm"))
+        rows.append((f"leg {i}: " + " / ".join(e.name for e in per_leg),
+                     " / ".join(e.display(leg[e.name]) for e in per_leg),
+                     " / ".join(e.display_unit for e in per_leg)))
     rows.append(("wall time (simulated time)", f"{result.wall_time:.3f}", f"s ({result.sim_time:g} s)"))
     return rows
 
@@ -303,6 +299,7 @@ def conditions(
 ) -> None:
     """Sweep the landing conditions of the config's condition space, rank them, report the critical ones."""
     from . import conditions as cond_mod
+    from .responses import response
 
     cfg = _load(config, set_)
     if samples < 1:
@@ -318,12 +315,11 @@ def conditions(
     table = Table(title=f"Critical landing conditions ({len(result.runs)} runs, {config})", title_justify="left")
     for column in ("worst", "value", "v_v m/s", "v_h m/s", "hdg", "slope", "sl hdg", "pitch", "mu x"):
         table.add_column(column, justify="right")
-    units = {"a_max": (1, "m/s^2"), "f_max": (1e-3, "kN"), "s_max": (1e3, "mm"), "c_min": (1e3, "mm"), "tilt_max_deg": (1, "deg")}
     for key, run in result.critical().items():
-        scale, unit = units.get(key, (1, ""))
+        entry = response(key)
         c = run["condition"] if "condition" in run and isinstance(run["condition"], dict) else run
         table.add_row(
-            key, f"{run[key] * scale:.2f} {unit}",
+            key, f"{entry.display(run[key])} {entry.display_unit}",
             *(f"{float(c.get(k, 0.0)):.2f}" for k in ("v_vertical", "v_horizontal", "heading_deg", "slope_deg",
                                                       "slope_heading_deg", "pitch_deg", "friction_scale")),
         )
@@ -347,10 +343,12 @@ def conditions(
         cond_mod.write_critical_conditions(result, out_toml)
         console.print(f"critical conditions written to {out_toml}")
     if plot is not None:
-        cond_mod.plot_sweep(result, plot)
+        from .report import plot_sweep, plot_tipping_boundary
+
+        plot_sweep(result, plot)
         if boundary is not None:
             tip_path = plot.with_name(plot.stem + "_tipping" + plot.suffix)
-            cond_mod.plot_tipping_boundary([boundary], tip_path, cfg.requirements.tipping_limit_deg)
+            plot_tipping_boundary([boundary], tip_path, cfg.requirements.tipping_limit_deg)
             console.print(f"figures written to {plot} and {tip_path}")
         else:
             console.print(f"figure written to {plot}")
@@ -368,7 +366,8 @@ def droptest(
     json_: JsonOpt = None,
 ) -> None:
     """Simulate the whole-vehicle drop test and compare it with measured curves."""
-    from .droptest import droptest as run, plot_droptest
+    from .droptest import droptest as run
+    from .report import plot_droptest
 
     cfg = _load(config, set_)
     if test is not None and not test.is_file():
@@ -451,11 +450,13 @@ def sensitivity(
 ) -> None:
     """Main effect of each design variable on each response, by levels (the paper's Fig. 8)."""
     from .doe.sensitivity import sensitivity as run
+    from .report import plot_main_effects
 
     if levels < 2:
         raise RlvError(f"--levels: must be >= 2, got {levels}")
     figure = plot if plot is not None else doe_dir / "sensitivity.png"
-    result = run(doe_dir, levels=levels, figure=figure)
+    result = run(doe_dir, levels=levels)
+    result["figure"] = str(plot_main_effects(result["table"], figure))
     console = _console(json_)
     table = Table(title=f"Factors ranked by main effect ({doe_dir})", title_justify="left")
     table.add_column("response")
@@ -481,20 +482,13 @@ def fit(
     json_: JsonOpt = None,
 ) -> None:
     """Fit RBF surrogates of every response from DIR/doe.sqlite and test them on fresh designs."""
+    from .config import parse_overrides
     from .fitting import fit_doe
+    from .study import StudyDir
 
-    cfg = _load(config, set_) if config is not None else None
-    if cfg is None and set_:
-        from .config import load_config, parse_overrides
-        from .doe.store import DoeStore
-
-        if not (doe_dir / "doe.sqlite").is_file():
-            raise RlvError(f"{doe_dir}: no doe.sqlite (run `rlv doe` into it first)")
-        with DoeStore(doe_dir) as store:
-            source = store.meta().get("config_source")
-        if not source or not Path(source).is_file():
-            raise RlvError(f"--set: the DOE's config {source!r} is not found; give --config")
-        cfg = load_config(source, parse_overrides(set_))
+    cfg = None
+    if config is not None or set_:  # the DOE's own config otherwise (StudyDir.config)
+        cfg = StudyDir(doe_dir).config(config, parse_overrides(set_) if set_ else None)
     console = _console(json_)
     with _progress_bar("validation designs", console) as update:
         report = fit_doe(doe_dir, validate=validate, seed=seed, workers=_workers(workers), progress=update, cfg=cfg)
@@ -521,37 +515,37 @@ def fit(
 # --- optimisation and the whole paper ---------------------------------------------------------------
 
 
-def _optimum_tables(console: Console, study: dict) -> None:
-    """The chosen design's requirement checks, Table 13 and Table 12 of one optimisation."""
-    verification = study["verification"]
-    for record in verification["tried"]:
-        verdict = "meets every requirement" if record["ok"] else "fails " + ", ".join(record["failed"])
-        console.print(f"candidate {record['index']}: real landings {verdict}")
-    chosen = study["chosen"]
+def _optimum_tables(console: Console, study) -> None:
+    """The chosen design's requirement checks, Table 13 and Table 12 of one optimisation
+    (an rlv_mujoco.study.OptimizeStudy)."""
+    for candidate in study.verification.tried:
+        verdict = "meets every requirement" if candidate.ok else "fails " + ", ".join(candidate.failed)
+        console.print(f"candidate {candidate.index}: real landings {verdict}")
+    chosen = study.chosen
     if chosen is None:
         console.print("[bold red]no candidate met every requirement in the real landings[/]")
         return
     checks = Table(title="Requirements, real landings of the chosen design", title_justify="left")
     for column in ("requirement", "value", "limit", "met"):
         checks.add_column(column, justify="right")
-    for name, check in chosen["checks"].items():
-        checks.add_row(name, f"{check['value']:.4g}" if not isinstance(check["value"], bool) else str(check["value"]),
-                       str(check["limit"]), "yes" if check["ok"] else "[red]no[/]")
+    for name, check in chosen.checks.items():
+        checks.add_row(name, f"{check.value:.4g}" if not isinstance(check.value, bool) else str(check.value),
+                       str(check.limit), "yes" if check.ok else "[red]no[/]")
     console.print(checks)
     table13 = Table(title="Surrogate vs real (Table 13)", title_justify="left")
     for column in ("response", "unit", "surrogate", "real", "error %"):
         table13.add_column(column, justify="right")
-    for row in study["comparison"]["table13"]:
+    for row in study.comparison.table13:
         table13.add_row(row["name"], row["unit"], f"{row['surrogate']:.4g}", f"{row['real']:.4g}",
                         f"{row['error_percent']:+.2f}")
     console.print(table13)
     table12 = Table(title="Baseline vs optimum (Table 12, real landings)", title_justify="left")
     for column in ("quantity", "baseline", "optimum", "change %", "paper %"):
         table12.add_column(column, justify="right")
-    for row in study["comparison"]["parameters"]:
+    for row in study.comparison.parameters:
         table12.add_row(row["name"], f"{row['baseline']:.5g}", f"{row['optimum']:.5g}",
                         f"{row['change_percent']:+.2f}", "")
-    for row in study["comparison"]["table12"]:
+    for row in study.comparison.table12:
         paper = "" if row["paper_percent"] is None else f"{row['paper_percent']:+.2f}"
         table12.add_row(row["label"], f"{row['baseline']:.4g}", f"{row['optimum']:.4g}",
                         f"{row['change_percent']:+.2f}", paper)
@@ -570,24 +564,25 @@ def optimize(
     """Collaborative optimisation on DIR's surrogates, verified by real landings, vs the baseline."""
     from dataclasses import replace
 
-    from .reproduce import optimize_study, study_settings
+    from .reproduce import optimize_study
+    from .study import StudyDir, optimum_file
 
-    settings = study_settings(doe_dir)  # the sizes `rlv reproduce` used in DIR, else the full ones
+    settings = StudyDir(doe_dir).settings()  # the sizes `rlv reproduce` used in DIR, else the full ones
+    if evals is not None and evals < 2 * settings.pop_size:
+        raise RlvError(f"--evals: must be >= {2 * settings.pop_size}, got {evals}")
     settings = settings if evals is None else replace(settings, co_evals=evals)
-    if settings.co_evals < 2 * settings.pop_size:
-        raise RlvError(f"--evals: must be >= {2 * settings.pop_size}, got {settings.co_evals}")
     console = _console(json_)
     with console.status(f"CO with {algorithm.upper()} and real landings of the optimum"):
         study = optimize_study(doe_dir, algorithm, seed=seed, settings=settings, workers=_workers(workers))
-    optimum = study["optimum"]
-    console.print(f"CO {algorithm.upper()}: {len(optimum['F'])} Pareto points from "
-                  f"{optimum['n_system_evals']} system evaluations in {optimum['wall_time']:.1f} s; "
-                  f"saved to {doe_dir / f'optimize_{algorithm}.json'} (+ .npz)")
-    for note in optimum.get("notes", []):
+    optimum = study.optimum
+    console.print(f"CO {algorithm.upper()}: {len(optimum.F)} Pareto points from "
+                  f"{optimum.n_system_evals} system evaluations in {optimum.wall_time:.1f} s; "
+                  f"saved to {doe_dir / optimum_file(algorithm)} (+ .npz)")
+    for note in optimum.notes:
         console.print(f"note: {note}")
     _optimum_tables(console, study)
-    console.print("figures: " + ", ".join(study["figures"].values()))
-    _write_json(json_, study)
+    console.print("figures: " + ", ".join(study.figures.values()))
+    _write_json(json_, study.to_dict())
 
 
 @command()
@@ -625,17 +620,16 @@ def reproduce(
         summary = run(cfg, out_dir, settings=settings, workers=_workers(workers),
                       log=lambda message: console.print(message), doe_progress=update,
                       fit_progress=update)
-    for algorithm, study in summary["studies"].items():
+    for algorithm, study in summary.studies.items():
         console.rule(f"CO {algorithm.upper()}")
         _optimum_tables(console, study)
-    igd = summary["igd"]
     console.print("IGD vs the all-at-once front: " + ", ".join(
-        f"{k} {v:.4g}" if v is not None and v == v else f"{k} -" for k, v in igd.items()))
-    if summary["reused"]:
-        console.print("reused: " + ", ".join(summary["reused"]))
-    console.print(f"report: {summary['report']} ({summary['timings']['total']:.1f} s)"
+        f"{k} {v:.4g}" if v is not None and v == v else f"{k} -" for k, v in summary.igd.items()))
+    if summary.reused:
+        console.print("reused: " + ", ".join(summary.reused))
+    console.print(f"report: {summary.report} ({summary.timings['total']:.1f} s)"
                   + (" [bold]QUICK RUN: not the study's numbers[/]" if settings.quick else ""))
-    _write_json(json_, summary)
+    _write_json(json_, summary.to_dict())
 
 
 def main() -> None:  # pragma: no cover - console entry point

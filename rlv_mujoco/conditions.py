@@ -20,7 +20,9 @@ smallest and the stroke largest. Here:
 - :func:`tipping_boundary` runs a small grid of slope against horizontal speed (drifting downhill)
   and reports, per slope, the smallest speed that tips the vehicle.
 
-The library prints nothing: pass ``progress(done, total)`` to follow a long run.
+The library prints and draws nothing: pass ``progress(done, total)`` to follow a long run;
+:func:`rlv_mujoco.report.plot_sweep` and :func:`rlv_mujoco.report.plot_tipping_boundary` draw
+the figures.
 """
 
 from __future__ import annotations
@@ -37,24 +39,16 @@ from .config import CONDITION_DIMENSIONS, Config, ConditionSpace, config_from_di
 from .errors import ConfigError, RlvError
 from .landing import load_native_laws, simulate
 from .parallel import check_workers, map_batches
+from .responses import ranked, response, response_keys
 from .tomlwriter import toml_key, toml_value
 from .vehicle import TIMESTEP
 
 Progress = Callable[[int, int], None]
 
 MAIN_CORNER_DIMENSIONS = ("v_vertical", "v_horizontal", "slope_deg", "pitch_deg")
-# How each response ranks: True = larger is more critical.
-RANKINGS: dict[str, bool] = {
-    "a_max": True,
-    "f_max": True,
-    "s_max": True,
-    "c_min": False,
-    "tilt_max_deg": True,
-}
-RUN_KEYS = (
-    "a_max", "t_a_max", "f_max", "t_f_max", "s_max", "t_s_max", "c_min", "t_c_min",
-    "tilt_max_deg", "stable", "energy_error",
-)
+# How each response ranks: True = larger is more critical (the response registry).
+RANKINGS: dict[str, bool] = ranked()
+RUN_KEYS = response_keys()
 _RUN_CONDITION = "sweep_run"  # the name a run's condition is injected under in its worker
 
 
@@ -272,18 +266,14 @@ def sweep(
 # --- writing the critical conditions as TOML -------------------------------------------------
 
 
-_UNITS = {"a_max": "m/s^2", "f_max": "N", "s_max": "m", "c_min": "m", "tilt_max_deg": "deg"}
-_WORDS = {"a_max": "largest a_max", "f_max": "largest f_max", "s_max": "largest s_max",
-          "c_min": "smallest c_min", "tilt_max_deg": "largest tilt"}
-
-
 def critical_conditions(result: SweepResult, prefix: str = "critical_") -> dict[str, dict]:
     """``{"critical_a_max": {description, v_vertical, ..., duration}, ...}``: the sweep's most
     critical condition per response, as [conditions.*] tables. A run critical for several
     responses appears once per response."""
     out = {}
     for key, run in result.critical().items():
-        table = {"description": f"sweep ({run['name']}): {_WORDS[key]} = {run[key]:.6g} {_UNITS[key]}"}
+        words = f"{'largest' if RANKINGS[key] else 'smallest'} {key}"
+        table = {"description": f"sweep ({run['name']}): {words} = {run[key]:.6g} {response(key).unit}"}
         table.update(_condition_table(run))
         out[f"{prefix}{key}"] = table
     return out
@@ -408,72 +398,3 @@ def tipping_boundary(
     tilt = np.array([r["tilt_max_deg"] if r["error"] is None else np.nan for r in records], float).reshape(shape)
     errors = [f"{r['name']}: {r['error']}" for r in records if r["error"] is not None]
     return TippingBoundary(slopes, speeds, stable, tilt, heading_deg, v_vertical, duration, errors)
-
-
-# --- figures ---------------------------------------------------------------------------------
-
-
-def plot_tipping_boundary(boundaries: Sequence[TippingBoundary], path: str | Path, tipping_limit_deg: float | None = None) -> Path:
-    """One panel per boundary: max tilt over the slope-speed grid, tipped runs marked, and the
-    critical speed per slope as a line."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(boundaries), figsize=(5.2 * len(boundaries), 4.2), squeeze=False, layout="constrained")
-    for ax, b in zip(axes[0], boundaries):
-        mesh = ax.pcolormesh(b.speeds, b.slopes, np.minimum(b.tilt_max_deg, 90.0), shading="nearest", cmap="viridis", vmin=0, vmax=90)
-        tipped = np.argwhere(~b.stable)
-        ax.scatter(b.speeds[tipped[:, 1]], b.slopes[tipped[:, 0]], marker="x", color="white", s=18, label="tipped over")
-        speed = b.critical_speed
-        has = ~np.isnan(speed)
-        ax.plot(speed[has], b.slopes[has], "r-o", ms=4, label="smallest tipping speed")
-        ax.set_xlabel("horizontal speed, m/s (downhill)")
-        ax.set_ylabel("slope, deg")
-        ax.set_title(f"heading {b.heading_deg:g} deg, v_vertical {b.v_vertical:g} m/s")
-        ax.legend(loc="lower left", fontsize=8)
-        fig.colorbar(mesh, ax=ax, label="max tilt, deg")
-    if tipping_limit_deg is not None:
-        fig.suptitle(f"Tip-over boundary (tilt limit {tipping_limit_deg:g} deg)")
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
-def plot_sweep(result: SweepResult, path: str | Path) -> Path:
-    """Each response against v_vertical for every run, coloured by v_horizontal; the config's own
-    conditions (cond1, cond2) as labelled stars, the tip-overs as red rings."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ok = [r for r in result.runs if r["error"] is None]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), layout="constrained")
-    labels = {"a_max": "a_max, m/s^2", "f_max": "f_max, kN", "s_max": "s_max, mm", "c_min": "c_min, mm"}
-    scale = {"a_max": 1.0, "f_max": 1e-3, "s_max": 1e3, "c_min": 1e3}
-    vv = np.array([r["v_vertical"] for r in ok])
-    vh = np.array([r["v_horizontal"] for r in ok])
-    for ax, key in zip(axes.ravel(), labels):
-        y = np.array([r[key] for r in ok]) * scale[key]
-        points = ax.scatter(vv, y, c=vh, s=12, cmap="plasma")
-        tipped = [r for r in ok if not r["stable"]]
-        if tipped:
-            ax.scatter([r["v_vertical"] for r in tipped], [r[key] * scale[key] for r in tipped],
-                       s=60, facecolors="none", edgecolors="red", label="tipped over")
-        for ref in result.reference:
-            if ref["error"] is None:
-                ax.scatter([ref["v_vertical"]], [ref[key] * scale[key]], marker="*", s=180, color="black")
-                ax.annotate(ref["name"], (ref["v_vertical"], ref[key] * scale[key]), textcoords="offset points", xytext=(6, 4))
-        ax.set_xlabel("v_vertical, m/s")
-        ax.set_ylabel(labels[key])
-        if tipped:
-            ax.legend(fontsize=8)
-    fig.colorbar(points, ax=axes, label="v_horizontal, m/s")
-    fig.suptitle(f"Condition sweep: {len(result.runs)} runs")
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path

@@ -3,7 +3,8 @@
 The drop condition (``pad_heights`` under ``[conditions.*]``) releases the vehicle at rest with
 each footpad at its measured height (the pose follows by least squares, landing.initial_state).
 Given measured curves, the comparison reports, per channel, the peak values, their times and the
-errors of the simulation against the test, and draws an overlay figure.
+errors of the simulation against the test; :func:`rlv_mujoco.report.plot_droptest` draws the
+overlay figure.
 
 Measured CSV: a header row, then one row per sample, SI units:
 
@@ -313,38 +314,3 @@ def droptest(
         align_channel=used,
         channels=rows,
     )
-
-
-def plot_droptest(result: DropTestResult, path: str | Path) -> Path:
-    """Overlay of simulated and measured (aligned) curves: acceleration, strokes, strut forces
-    (the paper's Figs. 11-13), one panel each, peaks marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    groups = [("acceleration", "acceleration, m/s^2", 1.0), ("stroke", "stroke, mm", 1e3), ("force", "strut force, kN", 1e-3)]
-    shown = {row["channel"] for row in result.channels}
-    panels = [g for g in groups if any(n.startswith(g[0]) for n in shown)]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.8 * len(panels)), squeeze=False, sharex=True)
-    sim, meas = result.simulated, result.measured
-    for ax, (prefix, label, scale) in zip(axes[:, 0], panels):
-        for k, name in enumerate(n for n in sorted(shown) if n.startswith(prefix)):
-            colour = f"C{k}"
-            ax.plot(sim["time"], sim[name] * scale, color=colour, label=f"{name} simulated")
-            if meas is not None and name in meas:
-                ax.plot(meas["time"] - result.time_shift, meas[name] * scale, color=colour, ls="--", alpha=0.8,
-                        label=f"{name} test")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
-    axes[-1, 0].set_xlabel("time from release, s (simulation clock)")
-    title = f"Drop test {result.condition}"
-    if meas is not None:
-        title += f": test shifted by {-result.time_shift * 1e3:+.1f} ms ({result.align})"
-    fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path

@@ -32,8 +32,6 @@ rerun refits (a few seconds) and reuses those simulations.
 from __future__ import annotations
 
 import importlib
-import json
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,21 +40,19 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .errors import RlvError
-from .surrogate import RBFSurrogate, SurrogateSet, accuracy, plot_predicted_vs_actual
+from .numeric import finite_or_none
+from .responses import response, surrogate_names
+from .study import FIT, FIT_FIGURE, SURROGATES, VALIDATION, StudyDir, write_json
+from .surrogate import RBFSurrogate, SurrogateSet, accuracy
 
 __all__ = [
-    "RESPONSES", "UNITS", "FitReport", "fit_doe", "load_surrogates", "training_data",
-    "fit_surrogates", "surrogate_estimator", "SURROGATES_NAME", "FIT_JSON_NAME", "FIGURE_NAME",
-    "VALIDATION_DIR",
+    "RESPONSES", "UNITS", "FitReport", "fit_doe", "fit_inputs", "load_surrogates", "training_data",
+    "fit_surrogates", "surrogate_estimator",
 ]
 
-#: Landing responses that get a surrogate, per condition.
-RESPONSES = ("a_max", "f_max", "s_max", "c_min")
-UNITS = {"a_max": "m/s^2", "f_max": "N", "s_max": "m", "c_min": "m"}
-SURROGATES_NAME = "surrogates"  # DIR/surrogates.json + DIR/surrogates.npz
-FIT_JSON_NAME = "fit.json"
-FIGURE_NAME = "fit_predicted_vs_actual.png"
-VALIDATION_DIR = "validation"
+#: Landing responses that get a surrogate, per condition (the response registry's).
+RESPONSES = surrogate_names()
+UNITS = {name: response(name).unit for name in RESPONSES}
 
 
 def surrogate_estimator(screen_samples: int | None = 500, seed: int = 0) -> RBFSurrogate:
@@ -108,14 +104,10 @@ def _row_values(rows: Sequence[Mapping[str, Any]], n_samples: int, exclude_unsta
 
 
 def _read_store(directory: Path, exclude_unstable: bool = True) -> TrainingData:
-    from .doe import DATABASE_NAME, DoeStore
+    from .doe import DoeStore
 
-    if not (directory / DATABASE_NAME).is_file():
-        raise RlvError(f"{directory}: no {DATABASE_NAME} (run `rlv doe` into it first)")
+    meta = StudyDir(directory).doe_meta()  # a one-line error when there is no DOE
     with DoeStore(directory) as store:
-        meta = store.meta()
-        if not meta:
-            raise RlvError(f"{directory / DATABASE_NAME}: holds no DOE")
         names, X = store.plan()
         conditions = list(meta.get("conditions", []))
         responses, n_failed, n_unstable = {}, {}, {}
@@ -136,9 +128,11 @@ def training_data(doe_dir: str | Path, exclude_unstable: bool = True) -> Trainin
 
 
 def fit_surrogates(data: TrainingData, workers: int | None = None,
-                   estimator: RBFSurrogate | None = None) -> SurrogateSet:
+                   estimator: RBFSurrogate | None = None, doe_digest: str | None = None) -> SurrogateSet:
     """Fit one surrogate per response of ``data`` on ``workers`` processes (default: one per
-    CPU). The inputs are scaled by the DOE's design bounds."""
+    CPU). The inputs are scaled by the DOE's design bounds. ``doe_digest`` (the DOE's contents,
+    :meth:`rlv_mujoco.study.StudyDir.doe_digest`) is kept in the metadata, so that the surrogates
+    can be checked to belong to a DOE as it is."""
     from .parallel import default_workers
 
     template = estimator if estimator is not None else surrogate_estimator()
@@ -151,6 +145,7 @@ def fit_surrogates(data: TrainingData, workers: int | None = None,
         "doe_samples": int(data.X.shape[0]),
         "config_digest": data.meta.get("config_digest"),
         "config_source": data.meta.get("config_source"),
+        "doe_digest": doe_digest,
     }
     n_jobs = default_workers() if workers is None else workers
     surrogates = SurrogateSet(template, input_names=data.input_names, n_jobs=n_jobs, metadata=metadata)
@@ -161,20 +156,24 @@ def fit_surrogates(data: TrainingData, workers: int | None = None,
 
 
 def load_surrogates(doe_dir: str | Path) -> SurrogateSet:
-    """The surrogates :func:`fit_doe` saved in DIR (see the module docstring for the use)."""
-    path = Path(doe_dir) / SURROGATES_NAME
+    """The surrogates :func:`fit_doe` saved in DIR (see the module docstring for the use), as
+    they are; :meth:`rlv_mujoco.study.StudyDir.surrogates` also checks them against the DOE."""
+    path = Path(doe_dir) / SURROGATES
     if not path.with_suffix(".json").is_file():
-        raise RlvError(f"{doe_dir}: no {SURROGATES_NAME}.json (run `rlv fit {doe_dir}` first)")
+        raise RlvError(f"{doe_dir}: no {SURROGATES}.json (run `rlv fit {doe_dir}` first)")
     surrogates = SurrogateSet.load(path)
     if surrogates.input_names is None or not isinstance(surrogates.metadata, dict):
         raise RlvError(f"{path}.json: not written by fit_doe (no input names or metadata)")
     return surrogates
 
 
+
 @dataclass
 class FitReport:
     """What :func:`fit_doe` did. ``responses`` maps each "<condition>.<response>" to the row
-    written to fit.json (hyperparameters, counts, CV and test scores)."""
+    written to fit.json (hyperparameters, counts, CV and test scores); ``inputs`` are the
+    digests it was computed from (:func:`fit_inputs`), ``surrogates`` the digest of the files
+    it wrote."""
 
     doe_dir: Path
     surrogates: SurrogateSet
@@ -182,6 +181,8 @@ class FitReport:
     validation: dict[str, Any]
     fit_time: float
     paths: dict[str, str]
+    inputs: dict[str, Any] = field(default_factory=dict)
+    surrogates_digest: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -193,24 +194,18 @@ class FitReport:
             "responses": self.responses,
             "validation": self.validation,
             "paths": self.paths,
+            "inputs": self.inputs,
+            "surrogates": self.surrogates_digest,
         }
 
 
-def _config_for(meta: Mapping[str, Any], directory: Path):
-    from .config import load_config
-
-    source = meta.get("config_source")
-    candidates = [Path(source)] if source and source != "<dict>" else []
-    if candidates and not candidates[0].is_absolute():
-        candidates.append(directory / source)
-    for path in candidates:
-        if path.is_file():
-            cfg = load_config(path)
-            if cfg.digest() == meta.get("config_digest"):
-                return cfg
-            raise RlvError(f"{directory}: made with another config than {path} (overrides?); "
-                           "pass the same config and overrides (rlv fit --config/--set)")
-    raise RlvError(f"{directory}: its config {source!r} is not found; pass it (rlv fit --config)")
+def fit_inputs(study: StudyDir, validate: int, seed: int | None = None) -> dict[str, Any]:
+    """What a fit of DIR is computed from: the DOE's contents, the number of validation designs
+    and their seed (default: the DOE's seed + 1). fit.json records it; a study reuses a fit
+    whose record matches."""
+    if seed is None:
+        seed = int(study.doe_meta().get("seed", 0)) + 1
+    return {"doe": study.doe_digest(), "validate": validate, "validation_seed": seed if validate else None}
 
 
 def _evaluator_for(meta: Mapping[str, Any]) -> Callable:
@@ -234,8 +229,52 @@ def _check_fresh(plan_X: np.ndarray, fresh_X: np.ndarray, bounds: np.ndarray) ->
     return nearest
 
 
-def _number(value: Any) -> float | None:
-    return None if value is None or not math.isfinite(float(value)) else float(value)
+def _validation(study: StudyDir, data: TrainingData, cfg, validate: int, seed: int, workers: int | None,
+                progress: Callable | None, evaluator: Callable | None, exclude_unstable: bool
+                ) -> tuple[TrainingData, dict[str, Any]]:
+    """The fresh designs simulated for real (DIR/validation/n<N>-seed<S>, reused on rerun)."""
+    from .doe import make_plan, run_doe
+
+    if cfg is None:
+        cfg = study.config()
+    elif cfg.digest() != data.meta.get("config_digest"):
+        raise RlvError(f"cfg: not the config {study.path} was made with (digest differs)")
+    if list(cfg.design_space) != data.input_names:
+        raise RlvError(f"cfg: design variables {list(cfg.design_space)} differ from the DOE's")
+    fresh_plan = make_plan(cfg.design_space, validate, seed)
+    nearest = _check_fresh(data.X, fresh_plan.points, data.bounds)
+    valid_dir = study.file(VALIDATION) / f"n{validate}-seed{seed}"
+    summary = run_doe(cfg, valid_dir, validate, conditions=data.conditions, workers=workers,
+                      seed=seed, evaluator=evaluator or _evaluator_for(data.meta), progress=progress)
+    test = _read_store(valid_dir, exclude_unstable)
+    if not np.array_equal(test.X, fresh_plan.points):
+        raise RlvError(f"{valid_dir}: holds other designs than the seed-{seed} plan; remove it")
+    return test, {"dir": str(valid_dir), "evaluated": int(summary["evaluated"]),
+                  "reused": int(summary["resumed"]), "nearest_plan_distance": nearest,
+                  "counts": summary["counts"]}
+
+
+def _rows(surrogates: SurrogateSet, data: TrainingData, actual: Mapping[str, np.ndarray],
+          predicted: Mapping[str, np.ndarray]) -> dict[str, dict[str, Any]]:
+    """fit.json's row per response: hyperparameters, counts, CV and test scores (Table 9)."""
+    rows: dict[str, dict[str, Any]] = {}
+    for name, info in surrogates.summary().items():
+        row = {
+            "kernel": info["kernel"], "epsilon": info["epsilon"], "smoothing": info["smoothing"],
+            "transform": info["output_transform"], "degree": info["degree"],
+            "n_used": info["n_used"], "n_excluded": info["n_excluded"],
+            "n_failed": data.n_failed[name], "n_unstable": data.n_unstable[name],
+            "cv_rmse": finite_or_none(info["cv_rmse"]), "cv_r2": finite_or_none(info["cv_r2"]),
+            "test_n": 0, "test_rmse": None, "test_r2": None, "test_max_abs_error": None,
+            "unit": UNITS[name.rsplit(".", 1)[1]],
+        }
+        if name in actual and actual[name].size >= 2:
+            scores = accuracy(actual[name], predicted[name])
+            row.update(test_n=scores["n"], test_rmse=finite_or_none(scores["rmse"]),
+                       test_r2=finite_or_none(scores["r2"]),
+                       test_max_abs_error=finite_or_none(scores["max_abs_error"]))
+        rows[name] = row
+    return rows
 
 
 def fit_doe(
@@ -256,17 +295,17 @@ def fit_doe(
     seed : seed of the validation designs (default: the DOE's seed + 1; the DOE's own is refused).
     workers : processes for the fits and the validation simulations (default: one per CPU).
     progress : ``progress(done, total)`` over the validation samples.
-    cfg : the DOE's config (default: reloaded from the path stored in the DOE and checked
-        against its digest; pass it when the DOE was run with overrides).
+    cfg : the DOE's config (default: :meth:`rlv_mujoco.study.StudyDir.config`, the one the DOE
+        recorded; a config given is checked against the DOE's digest).
     evaluator : the validation evaluator (default: the DOE's own, by its stored name).
     estimator : the RBF template (default :func:`surrogate_estimator`).
     """
-    from .doe import run_doe
+    from .report import plot_predicted_vs_actual
 
-    directory = Path(doe_dir)
+    study = StudyDir(doe_dir)
     if isinstance(validate, bool) or not isinstance(validate, int) or validate < 0 or validate == 1:
         raise RlvError(f"validate: must be 0 or a whole number >= 2, got {validate!r}")
-    data = _read_store(directory, exclude_unstable)
+    data = _read_store(study.path, exclude_unstable)
     doe_seed = int(data.meta.get("seed", 0))
     if seed is None:
         seed = doe_seed + 1
@@ -275,65 +314,33 @@ def fit_doe(
     if validate and seed == doe_seed:
         raise RlvError(f"seed: {seed} is the DOE's own seed; validation designs need another")
 
+    inputs = fit_inputs(study, validate, seed)
     start = time.perf_counter()
-    surrogates = fit_surrogates(data, workers=workers, estimator=estimator)
+    surrogates = fit_surrogates(data, workers=workers, estimator=estimator, doe_digest=inputs["doe"])
     fit_time = time.perf_counter() - start
-    json_path, npz_path = surrogates.save(directory / SURROGATES_NAME)
+    json_path, npz_path = surrogates.save(study.file(SURROGATES))
 
     validation: dict[str, Any] = {"n": validate, "seed": seed if validate else None}
     actual: dict[str, np.ndarray] = {}
     predicted: dict[str, np.ndarray] = {}
     if validate:
-        from .doe import make_plan
-
-        if cfg is None:
-            cfg = _config_for(data.meta, directory)
-        elif cfg.digest() != data.meta.get("config_digest"):
-            raise RlvError(f"cfg: not the config {directory} was made with (digest differs)")
-        if list(cfg.design_space) != data.input_names:
-            raise RlvError(f"cfg: design variables {list(cfg.design_space)} differ from the DOE's")
-        fresh_plan = make_plan(cfg.design_space, validate, seed)
-        nearest = _check_fresh(data.X, fresh_plan.points, data.bounds)
-        valid_dir = directory / VALIDATION_DIR / f"n{validate}-seed{seed}"
-        summary = run_doe(cfg, valid_dir, validate, conditions=data.conditions, workers=workers,
-                          seed=seed, evaluator=evaluator or _evaluator_for(data.meta), progress=progress)
-        test = _read_store(valid_dir, exclude_unstable)
-        if not np.array_equal(test.X, fresh_plan.points):
-            raise RlvError(f"{valid_dir}: holds other designs than the seed-{seed} plan; remove it")
+        test, record = _validation(study, data, cfg, validate, seed, workers, progress, evaluator,
+                                   exclude_unstable)
         predictions = surrogates.predict(test.X)
         for name in surrogates.response_names:
             keep = np.isfinite(test.responses[name])
             actual[name], predicted[name] = test.responses[name][keep], predictions[name][keep]
-        validation.update(dir=str(valid_dir), evaluated=int(summary["evaluated"]),
-                          reused=int(summary["resumed"]), nearest_plan_distance=nearest,
-                          counts=summary["counts"])
-
-    rows: dict[str, dict[str, Any]] = {}
-    for name, info in surrogates.summary().items():
-        row = {
-            "kernel": info["kernel"], "epsilon": info["epsilon"], "smoothing": info["smoothing"],
-            "transform": info["output_transform"], "degree": info["degree"],
-            "n_used": info["n_used"], "n_excluded": info["n_excluded"],
-            "n_failed": data.n_failed[name], "n_unstable": data.n_unstable[name],
-            "cv_rmse": _number(info["cv_rmse"]), "cv_r2": _number(info["cv_r2"]),
-            "test_n": 0, "test_rmse": None, "test_r2": None, "test_max_abs_error": None,
-            "unit": UNITS[name.rsplit(".", 1)[1]],
-        }
-        if name in actual and actual[name].size >= 2:
-            scores = accuracy(actual[name], predicted[name])
-            row.update(test_n=scores["n"], test_rmse=_number(scores["rmse"]), test_r2=_number(scores["r2"]),
-                       test_max_abs_error=_number(scores["max_abs_error"]))
-        rows[name] = row
+        validation.update(record)
 
     paths = {"surrogates_json": str(json_path), "surrogates_npz": str(npz_path),
-             "fit_json": str(directory / FIT_JSON_NAME)}
+             "fit_json": str(study.file(FIT))}
     if actual and any(v.size for v in actual.values()):
         units = {name: UNITS[name.rsplit(".", 1)[1]] for name in actual}
         figure = plot_predicted_vs_actual(
-            {k: v for k, v in actual.items() if v.size}, predicted, directory / FIGURE_NAME, units=units,
-            title=f"Surrogates of {directory.name}: {validate} fresh designs (seed {seed})")
+            {k: v for k, v in actual.items() if v.size}, predicted, study.file(FIT_FIGURE), units=units,
+            title=f"Surrogates of {study.path.name}: {validate} fresh designs (seed {seed})")
         paths["figure"] = str(figure)
-    report = FitReport(directory, surrogates, rows, validation, fit_time, paths)
-    text = json.dumps(report.to_dict(), indent=1, allow_nan=False, default=_number)
-    (directory / FIT_JSON_NAME).write_text(text + "\n")
+    report = FitReport(study.path, surrogates, _rows(surrogates, data, actual, predicted), validation,
+                       fit_time, paths, inputs, study.surrogates_digest())
+    write_json(study.file(FIT), report.to_dict())
     return report

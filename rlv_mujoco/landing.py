@@ -29,12 +29,10 @@ from . import forces, terrain
 from .config import Condition, Config
 from .errors import GeometryError, SimulationError
 from .geometry import geometry, pillar_length
+from .responses import response_keys
 from .vehicle import TIMESTEP, VehicleModel, build, quat_between
 
-RESPONSE_KEYS = (
-    "a_max", "t_a_max", "f_max", "t_f_max", "s_max", "t_s_max", "c_min", "t_c_min",
-    "tilt_max_deg", "stable", "energy_error",
-)
+RESPONSE_KEYS = response_keys()  # the registry's order (rlv_mujoco.responses)
 _CALLBACK_LOCK = threading.Lock()
 _CHUNK = 250  # steps between checks for divergence
 ENERGY_ERROR_LIMIT = 0.05  # a run whose energy budget is off by more is reported, not trusted

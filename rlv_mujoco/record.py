@@ -30,6 +30,7 @@ from .config import Config
 from .errors import GeometryError, RlvError, writable_file
 from .geometry import geometry, pillar_length, shell_end
 from .landing import LandingResult
+from .responses import LANDING_RESPONSES
 from .vehicle import condition_ground_normal, quat_between
 
 APPLICATION_ID = "rlv_mujoco"
@@ -121,15 +122,11 @@ def _landing_blueprint(rrb, cfg: Config):
 
 
 def _summary_markdown(result: LandingResult) -> str:
-    lines = [
-        f"**{result.condition}**",
-        "",
-        f"- a_max = {result.a_max:.2f} m/s² at t = {result.t_a_max:.3f} s",
-        f"- f_max = {result.f_max / 1e3:.1f} kN at t = {result.t_f_max:.3f} s",
-        f"- s_max = {result.s_max * 1e3:.1f} mm at t = {result.t_s_max:.3f} s",
-        f"- c_min = {result.c_min:.3f} m at t = {result.t_c_min:.3f} s",
-        f"- tilt_max = {result.tilt_max_deg:.2f} deg, stable: {result.stable}",
-    ]
+    lines = [f"**{result.condition}**", ""]
+    for entry in LANDING_RESPONSES:  # every response of the registry, as the tables show it
+        at = f" at t = {getattr(result, entry.time):.3f} s" if entry.time else ""
+        unit = f" {entry.display_unit}" if entry.display_unit else ""
+        lines.append(f"- {entry.name} = {entry.display(entry.value(result))}{unit}{at}")
     return "\n".join(lines)
 
 

@@ -12,7 +12,8 @@ arrays (NaN = a failed sample, excluded and counted per response), saved as JSON
 and reloaded by refitting the interpolators, which is deterministic: on the same machine and
 library versions the reloaded predictions are ``np.array_equal`` to the saved ones.
 
-:func:`accuracy` and :func:`plot_predicted_vs_actual` give the Table 9 numbers and Fig. 9.
+:func:`accuracy` gives the Table 9 numbers (:func:`rlv_mujoco.report.plot_predicted_vs_actual`
+draws Fig. 9).
 """
 
 from __future__ import annotations
@@ -29,12 +30,12 @@ from scipy.linalg import LinAlgError, LinAlgWarning
 from scipy.spatial import cKDTree
 
 from .errors import RlvError
+from .numeric import check_bounds, finite_or_none, r2_score
 
 __all__ = [
     "RBFSurrogate",
     "SurrogateSet",
     "accuracy",
-    "plot_predicted_vs_actual",
     "SCALE_FREE_KERNELS",
     "SHAPE_KERNELS",
 ]
@@ -59,34 +60,16 @@ def _n_monomials(n_features: int, degree: int) -> int:
 
 def _as_bounds(bounds: Any, n_features: int) -> np.ndarray:
     try:
-        array = np.asarray(bounds, dtype=float)
-    except (TypeError, ValueError):
-        raise RlvError("bounds: expected (lower, upper) pairs, one per input variable") from None
-    if array.shape != (n_features, 2):
-        raise RlvError(
-            f"bounds: expected shape ({n_features}, 2), one (lower, upper) pair per input, "
-            f"got {array.shape}"
-        )
-    if not np.all(np.isfinite(array)):
-        raise RlvError("bounds: must be finite")
-    bad = np.flatnonzero(array[:, 1] <= array[:, 0])
-    if bad.size:
-        raise RlvError(f"bounds: input {bad[0]} has upper <= lower ({array[bad[0]].tolist()})")
-    return array
-
-
-def _finite_or_none(value: float) -> float | None:
-    value = float(value)
-    return value if math.isfinite(value) else None
+        return check_bounds(bounds, n_features)
+    except (TypeError, ValueError) as exc:  # the bounds of a DOE's design space: the user's
+        raise RlvError(str(exc)) from None
 
 
 def _pooled_scores(y_true: np.ndarray, y_pred: np.ndarray) -> tuple[float, float]:
     residual = y_true - y_pred
     sse = float(residual @ residual)
     sst = float(np.sum((y_true - y_true.mean()) ** 2))
-    rmse = math.sqrt(sse / y_true.size)
-    r2 = 1.0 - sse / sst if sst > 0 else (1.0 if sse == 0 else -math.inf)
-    return rmse, r2
+    return math.sqrt(sse / y_true.size), r2_score(sse, sst)
 
 
 class RBFSurrogate:
@@ -319,7 +302,7 @@ class RBFSurrogate:
         """Pooled out-of-fold scores of one candidate, in y's own units."""
         kernel, epsilon, smoothing = candidate["kernel"], candidate["epsilon"], candidate["smoothing"]
         degree = self._degree_for(kernel)
-        row = {**candidate, "output_transform": transform, "cv_rmse": math.inf, "cv_r2": -math.inf,
+        row = {**candidate, "output_transform": transform, "cv_rmse": math.inf, "cv_r2": math.nan,
                "error": None}
         smallest_train = Xs.shape[0] - max(len(f) for f in folds)
         if smallest_train <= _n_monomials(Xs.shape[1], degree):
@@ -451,7 +434,7 @@ class RBFSurrogate:
         params["bounds"] = None if self.bounds is None else np.asarray(self.bounds, float).tolist()
         params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in params.items()}
         cv_results = [
-            {**r, "cv_rmse": _finite_or_none(r["cv_rmse"]), "cv_r2": _finite_or_none(r["cv_r2"])}
+            {**r, "cv_rmse": finite_or_none(r["cv_rmse"]), "cv_r2": finite_or_none(r["cv_r2"])}
             for r in self.cv_results_
         ]
         meta = {
@@ -467,8 +450,8 @@ class RBFSurrogate:
             "upper": self.upper_.tolist(),
             "mean_spacing": self.mean_spacing_,
             "n_samples": self.n_samples_,
-            "cv_rmse": self.cv_rmse_,
-            "cv_r2": self.cv_r2_,
+            "cv_rmse": finite_or_none(self.cv_rmse_),
+            "cv_r2": finite_or_none(self.cv_r2_),
             "cv_fold_rmse": self.cv_fold_rmse_.tolist(),
             "cv_results": cv_results,
         }
@@ -497,12 +480,12 @@ class RBFSurrogate:
         model.mean_spacing_ = float(meta["mean_spacing"])
         model.n_samples_ = int(meta["n_samples"])
         model.n_features_in_ = model.lower_.size
-        model.cv_rmse_ = float(meta["cv_rmse"])
-        model.cv_r2_ = float(meta["cv_r2"])
+        model.cv_rmse_ = math.inf if meta["cv_rmse"] is None else float(meta["cv_rmse"])
+        model.cv_r2_ = math.nan if meta["cv_r2"] is None else float(meta["cv_r2"])
         model.cv_fold_rmse_ = np.asarray(meta["cv_fold_rmse"], dtype=float)
         model.cv_results_ = [
             {**r, "cv_rmse": math.inf if r["cv_rmse"] is None else r["cv_rmse"],
-             "cv_r2": -math.inf if r["cv_r2"] is None else r["cv_r2"]}
+             "cv_r2": math.nan if r["cv_r2"] is None else r["cv_r2"]}
             for r in meta["cv_results"]
         ]
         model.cv_predictions_ = np.asarray(arrays["cv_predictions"], dtype=float)
@@ -737,7 +720,7 @@ class SurrogateSet:
         return out
 
 
-# --- accuracy (Table 9) and the predicted-vs-actual figure (Fig. 9) ---
+# --- accuracy (Table 9) ---
 
 
 def accuracy(y_true: Any, y_pred: Any) -> dict[str, float]:
@@ -758,50 +741,7 @@ def accuracy(y_true: Any, y_pred: Any) -> dict[str, float]:
     sst = float(np.sum((truth - truth.mean()) ** 2))
     return {
         "rmse": math.sqrt(sse / truth.size),
-        "r2": 1.0 - sse / sst if sst > 0 else math.nan,
+        "r2": r2_score(sse, sst),
         "max_abs_error": float(np.max(np.abs(error))),
         "n": int(truth.size),
     }
-
-
-def plot_predicted_vs_actual(actual: Mapping[str, Any], predicted: Mapping[str, Any],
-                             path: str | Path, units: Mapping[str, str] | None = None,
-                             title: str | None = None) -> Path:
-    """One panel per response: predicted against actual, the y = x line, RMSE and R^2 in the
-    panel title (the paper's Fig. 9). Written as a PNG with the Agg canvas; returns the path."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    names = [n for n in actual if n in predicted]
-    if not names:
-        raise RlvError("plot_predicted_vs_actual: no response appears in both actual and predicted")
-    units = units or {}
-    n_cols = min(3, len(names))
-    n_rows = math.ceil(len(names) / n_cols)
-    fig = Figure(figsize=(4.2 * n_cols, 4.0 * n_rows), layout="constrained")
-    FigureCanvasAgg(fig)
-    for index, name in enumerate(names):
-        ax = fig.add_subplot(n_rows, n_cols, index + 1)
-        truth = np.asarray(actual[name], dtype=float).ravel()
-        guess = np.asarray(predicted[name], dtype=float).ravel()
-        scores = accuracy(truth, guess)
-        keep = np.isfinite(truth) & np.isfinite(guess)
-        ax.scatter(truth[keep], guess[keep], s=12, alpha=0.7)
-        low = float(min(truth[keep].min(), guess[keep].min()))
-        high = float(max(truth[keep].max(), guess[keep].max()))
-        pad = 0.03 * (high - low or 1.0)
-        ax.plot([low - pad, high + pad], [low - pad, high + pad], "k--", lw=1, label="y = x")
-        ax.set_xlim(low - pad, high + pad)
-        ax.set_ylim(low - pad, high + pad)
-        ax.set_aspect("equal", adjustable="box")
-        unit = f" [{units[name]}]" if name in units else ""
-        ax.set_xlabel(f"actual {name}{unit}")
-        ax.set_ylabel(f"predicted {name}{unit}")
-        ax.set_title(f"{name}: RMSE {scores['rmse']:.4g}, R$^2$ {scores['r2']:.4f} (n={scores['n']})", fontsize=9)
-        ax.legend(loc="upper left", fontsize=8)
-    if title:
-        fig.suptitle(title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path

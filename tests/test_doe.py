@@ -31,13 +31,13 @@ from rlv_mujoco.doe import (
     maximin_lhs,
     min_distance,
     phi_p,
-    plot_main_effects,
     run_doe,
     scale_to_bounds,
     sensitivity,
     sensitivity_ranking,
 )
 from rlv_mujoco.errors import ConfigError, RlvError
+from rlv_mujoco.report import plot_main_effects
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS_DIR = Path(__file__).resolve().parent
@@ -395,7 +395,7 @@ def test_csv_export_has_every_row(tmp_path):
 def test_config_rebuilt_from_the_store_keeps_the_design_variable_order(tmp_path):
     """reference.toml lists p0 before orifice_comp (not alphabetical): the config a DOE stores
     must come back with the DOE's order, which the fits and the optimiser follow."""
-    from rlv_mujoco.reproduce import doe_config
+    from rlv_mujoco.study import StudyDir
 
     cfg = reference_config()
     run_doe(cfg, tmp_path, samples=4, conditions=CONDITIONS, workers=1, evaluator=fake_evaluator,
@@ -404,7 +404,7 @@ def test_config_rebuilt_from_the_store_keeps_the_design_variable_order(tmp_path)
     assert names != sorted(names)
     with DoeStore(tmp_path) as store:
         assert store.plan()[0] == names
-    assert list(doe_config(tmp_path).design_space) == names
+    assert list(StudyDir(tmp_path).config().design_space) == names
 
 
 # -- the real evaluator -----------------------------------------------------------------------
@@ -460,8 +460,8 @@ def test_sensitivity_of_a_doe_ranks_the_factors_the_fake_depends_on(tmp_path):
     run_doe(reference_config(), tmp_path, samples=40, conditions=CONDITIONS, workers=1, seed=3,
             evaluator=fake_evaluator, plan_options=FAST_PLAN)
     figure = tmp_path / "effects.png"
-    result = sensitivity(tmp_path, responses=["cond1.a_max", "cond2.c_min", "margin"],
-                         levels=4, figure=figure)
+    result = sensitivity(tmp_path, responses=["cond1.a_max", "cond2.c_min", "margin"], levels=4)
+    plot_main_effects(result["table"], figure)
     ranking = result["ranking"]
     # a_max = 20 + 6 p0[MPa] - 10 orifice[cm^2]: p0 dominates (its 2.5 MPa span is worth 15
     # m/s^2, the orifice's 0.7 cm^2 7); with 32 successful samples the other factors' level

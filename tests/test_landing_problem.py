@@ -3,6 +3,7 @@ feasible targets, the closest feasible copy of a linear constraint, verification
 candidate that fails for real, the ideal-point order and the IGD."""
 
 import math
+import multiprocessing
 from pathlib import Path
 
 import numpy as np
@@ -173,9 +174,10 @@ def test_verification_skips_a_candidate_that_fails_for_real(cfg):
     result = verify_candidates(cfg, names, Z, F, simulator=fake_simulator)
     assert result.chosen == 1
     first, second = result.tried
-    assert first["index"] == 0 and not first["ok"]
-    assert first["failed"] == ["cond1.a_max", "cond2.a_max"]
-    assert second["ok"] and second["checks"]["cond2.c_min"]["value"] == 0.9
+    assert first.index == 0 and not first.ok
+    assert first.failed == ["cond1.a_max", "cond2.a_max"]
+    assert second.ok and second.checks["cond2.c_min"].value == 0.9
+    assert second.checks["cond2.c_min"].limit == cfg.requirements.clearance_min
     assert calls == [(4.9e6, "cond1"), (4.9e6, "cond2"), (3.0e6, "cond1"), (3.0e6, "cond2")]
 
 
@@ -187,7 +189,7 @@ def test_verification_reports_when_no_candidate_passes(cfg):
         return {"a_max": 30.0, "f_max": 1e5, "s_max": 0.12, "c_min": 0.3, "stable": True}
 
     result = verify_candidates(cfg, names, Z, np.array([[1.0, 1.0]]), simulator=clearance_too_small)
-    assert result.chosen is None and result.tried[0]["failed"] == ["cond2.c_min"]
+    assert result.chosen is None and result.tried[0].failed == ["cond2.c_min"]
 
 
 def test_z_follows_the_surrogates_input_order(cfg):
@@ -240,13 +242,14 @@ def test_co_on_two_worker_processes_gives_the_serial_result(cfg):
     from rlv_mujoco.optim.landing_problem import solve_co
 
     results = {}
+    before = set(multiprocessing.active_children())
     for workers in (1, 2):
         problem = build_landing_problem(cfg, LinearSurrogates(cfg), stable={"cond1": True, "cond2": True},
                                         max_evals=60, polish_evals=10, workers=workers)
         with problem.co:
             results[workers] = solve_co(problem, "nsga2", n_eval=160, pop_size=16, seed=3)
-        if workers == 2:
-            assert problem.co._executor is None  # closed with the context
+        # the worker processes ended with the context: none is left behind
+        assert set(multiprocessing.active_children()) - before == set()
     serial, parallel = results[1], results[2]
     assert sum(c["asa_runs"] for c in serial.counts.values()) > 0  # some solves did go to the pool
     np.testing.assert_array_equal(parallel.Z, serial.Z)

@@ -2,6 +2,7 @@
 same directory; the Table 12 arithmetic."""
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,9 @@ from typer.testing import CliRunner
 
 from rlv_mujoco.cli import app
 from rlv_mujoco.landing import simulate
-from rlv_mujoco.reproduce import PAPER_CHANGES, comparison
+from rlv_mujoco.optim.landing_problem import Candidate
+from rlv_mujoco.reproduce import PAPER_CHANGES, comparison, optimize_dir
+from rlv_mujoco.study import Baseline, StudyDir
 
 runner = CliRunner()
 TINY = ["--quick", "--samples", "26", "--validate", "0", "--evals", "60", "-j", "1"]
@@ -78,23 +81,24 @@ def test_optimize_command_on_the_same_directory(study):
 
 
 def test_table12_percentages_by_hand():
-    baseline = {"design": {"p0": 3.5e6},
-                "geometry": {"alpha_deg": 10.0, "l_max": 4.0, "margin": 0.2},
-                "landings": {"cond1": {"a_max": 40.0, "f_max": 2e5}, "cond2": {"c_min": 0.8, "s_max": 0.15}}}
-    optimum = {"design": {"p0": 2.8e6},
-               "geometry": {"alpha_deg": 12.0, "l_max": 3.6, "margin": 0.3},
-               "landings": {"cond1": {"a_max": 26.0, "f_max": 1.7e5}, "cond2": {"c_min": 0.9, "s_max": 0.12}},
-               "predicted": {"cond1.a_max": 27.3}}
+    baseline = Baseline(design={"p0": 3.5e6},
+                        geometry={"alpha_deg": 10.0, "l_max": 4.0, "margin": 0.2},
+                        landings={"cond1": {"a_max": 40.0, "f_max": 2e5}, "cond2": {"c_min": 0.8, "s_max": 0.15}})
+    optimum = Candidate(index=0, design={"p0": 2.8e6}, target={"p0": 2.8e6}, repaired=True, checks={},
+                        ok=True, failed=[], geometry={"alpha_deg": 12.0, "l_max": 3.6, "margin": 0.3},
+                        landings={"cond1": {"a_max": 26.0, "f_max": 1.7e5},
+                                  "cond2": {"c_min": 0.9, "s_max": 0.12}},
+                        predicted={"cond1.a_max": 27.3})
     tables = comparison(baseline, optimum)
-    rows = {r["key"]: r for r in tables["table12"]}
+    rows = {r["key"]: r for r in tables.table12}
     assert rows["a_max"]["change_percent"] == pytest.approx(-35.0)
     assert rows["f_max"]["change_percent"] == pytest.approx(-15.0)
     assert rows["L_max"]["change_percent"] == pytest.approx(-10.0)
     assert rows["e"]["change_percent"] == pytest.approx(50.0)
     assert rows["s_max"]["optimum"] == pytest.approx(120.0)  # mm
     assert rows["a_max"]["paper_percent"] == PAPER_CHANGES["a_max"] == -30.70
-    assert tables["parameters"][0]["change_percent"] == pytest.approx(-20.0)
-    assert tables["table13"] == [{"name": "cond1.a_max", "unit": "m/s²", "surrogate": 27.3, "real": 26.0,
+    assert tables.parameters[0]["change_percent"] == pytest.approx(-20.0)
+    assert tables.table13 == [{"name": "cond1.a_max", "unit": "m/s²", "surrogate": 27.3, "real": 26.0,
                                   "error_percent": pytest.approx(5.0)}]
 
 
@@ -133,3 +137,23 @@ def test_same_fronts_choices_and_tables_as_recorded(study, algorithm):
     all_at_once = json.loads((out / "all_at_once.json").read_text())["F"]
     np.testing.assert_allclose(all_at_once, RECORDED["all_at_once_F"], rtol=1e-12)
     assert summary["igd"] == pytest.approx(RECORDED["igd"], rel=1e-12)
+
+
+def test_an_edited_optimum_is_recomputed_not_reused(study, tmp_path):
+    out, _ = study
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    with np.load(copy / "optimize_amga.npz") as front:
+        original = front["Z"].copy()
+    path = copy / "optimize_amga.json"
+    data = json.loads(path.read_text())
+    data["Z"][0][0] += 0.01  # a hand edit: the inputs are unchanged, the content is not
+    path.write_text(json.dumps(data))
+    settings = StudyDir(copy).settings()  # the sizes the study ran with
+    reused: list[str] = []
+    optimum = optimize_dir(copy, "amga", seed=1, settings=settings, reused=reused, workers=1)
+    assert "optimize_amga.json" not in reused
+    np.testing.assert_array_equal(optimum.Z, original)  # computed again: the same front
+    again: list[str] = []
+    optimize_dir(copy, "amga", seed=1, settings=settings, reused=again, workers=1)
+    assert again == ["optimize_amga.json"]

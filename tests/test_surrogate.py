@@ -11,7 +11,8 @@ import pytest
 from scipy.stats import qmc
 
 from rlv_mujoco.errors import RlvError
-from rlv_mujoco.surrogate import RBFSurrogate, SurrogateSet, accuracy, plot_predicted_vs_actual
+from rlv_mujoco.report import plot_predicted_vs_actual
+from rlv_mujoco.surrogate import RBFSurrogate, SurrogateSet, accuracy
 
 # deliberately not the unit cube, so the [0, 1] scaling is exercised
 BOUNDS = np.array([[-2.0, 3.0], [0.0, 10.0], [1.0, 2.0]])
@@ -247,7 +248,7 @@ def test_bad_input_raises_one_line_errors():
         RBFSurrogate(kernel_candidates=("sinc",)).fit(X, y)
     with pytest.raises(RlvError, match=r"bounds: expected shape \(3, 2\)"):
         RBFSurrogate(bounds=[[0, 1], [0, 1]]).fit(X, y)
-    with pytest.raises(RlvError, match="upper <= lower"):
+    with pytest.raises(RlvError, match=r"bounds\[1\]: low 1 must be below high 0"):
         RBFSurrogate(bounds=[[0, 1], [1, 0], [0, 1]]).fit(X, y)
     with pytest.raises(RlvError, match="degree: 0 is below the minimum 1"):
         RBFSurrogate(kernel_candidates=("cubic",), degree=0).fit(X, y)
@@ -277,7 +278,7 @@ def test_accuracy_by_hand():
 def test_predicted_vs_actual_figure(tmp_path):
     actual = {"a_max": np.array([30.0, 35.0, 40.0]), "c_min": np.array([0.6, 0.7, 0.8])}
     predicted = {"a_max": np.array([31.0, 34.0, 40.5]), "c_min": np.array([0.61, 0.69, 0.8])}
-    path = plot_predicted_vs_actual(actual, predicted, tmp_path / "fig" / "fig9.png",
+    path = plot_predicted_vs_actual(actual, predicted, tmp_path / "fig9.png",
                                     units={"a_max": "m/s^2", "c_min": "m"})
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"

@@ -28,7 +28,7 @@ from .runners import (
     run_dask,
     run_local,
 )
-from .sensitivity import main_effects, plot_main_effects, sensitivity, sensitivity_ranking
+from .sensitivity import main_effects, sensitivity, sensitivity_ranking
 from .store import CSV_NAME, DATABASE_NAME, DoeStore
 
 __all__ = [
@@ -36,7 +36,7 @@ __all__ = [
     "DesignPlan", "LhsResult", "make_plan", "maximin_lhs", "min_distance", "phi_p",
     "scale_to_bounds", "DoeStore", "DATABASE_NAME", "CSV_NAME", "run_local", "run_dask",
     "dask_client", "local_pool", "make_batches", "evaluate_batch", "default_workers", "rich_progress",
-    "main_effects", "plot_main_effects", "sensitivity", "sensitivity_ranking",
+    "main_effects", "sensitivity", "sensitivity_ranking",
 ]
 
 

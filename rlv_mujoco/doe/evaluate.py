@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 from ..config import apply_design, config_from_dict
 from ..errors import RlvError
+from ..responses import per_leg_keys, response_keys
 
 # Column order of the stored results (docs/method.md section 2; the JSON keys of `rlv geometry`). Keys an
 # evaluator returns beyond these are stored too, after them.
@@ -25,12 +26,8 @@ GEOMETRY_COLUMNS = (
     "alpha_deg", "l_max", "l_min", "l_stow", "sleeve_length", "retracted_length", "margin",
     "geometry_valid", "geometry_reason",
 )
-LANDING_COLUMNS = (
-    "a_max", "t_a_max", "f_max", "t_f_max", "s_max", "t_s_max", "c_min", "t_c_min",
-    "tilt_max_deg", "stable", "energy_error",
-    "f_max_0", "f_max_1", "f_max_2", "f_max_3", "s_max_0", "s_max_1", "s_max_2", "s_max_3",
-    "sim_time", "cpu_time",
-)
+# the responses of the registry (rlv_mujoco.responses), their per-leg values, the run's times
+LANDING_COLUMNS = response_keys() + per_leg_keys() + ("sim_time", "cpu_time")
 RESPONSE_COLUMNS = GEOMETRY_COLUMNS + LANDING_COLUMNS
 ROW_COLUMNS = ("condition", "status", "error", "wall_time")
 

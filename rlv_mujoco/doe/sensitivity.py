@@ -14,6 +14,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import RlvError
+from ..numeric import finite_or_none
 
 DEFAULT_GEOMETRY_RESPONSES = ("alpha_deg", "l_max", "margin")
 DEFAULT_LANDING_RESPONSES = ("a_max", "f_max", "s_max", "c_min")
@@ -60,7 +61,7 @@ def main_effects(
     means), ``share`` (effect / sum of the effects on that response), ``rank`` (1 = strongest on
     that response), ``level_means`` and ``level_centres`` (physical units). ``x`` is (n, d) in
     the order of ``factors``; each response an (n,) array, NaN for a failed sample. Undefined
-    numbers (an empty level) are None."""
+    numbers (an empty level) are None, so that the table stays JSON."""
     factors = list(factors)
     bounds_arr = np.asarray(bounds, dtype=float).reshape(-1, 2)
     edges = np.linspace(0.0, 1.0, levels + 1)
@@ -80,19 +81,13 @@ def main_effects(
             table.append({
                 "response": response,
                 "factor": factor,
-                "effect": _number(effects[j]),
-                "share": _number(effects[j] / total) if total > 0 else None,
+                "effect": finite_or_none(effects[j]),
+                "share": finite_or_none(effects[j] / total) if total > 0 else None,
                 "rank": int(ranks[j]),
-                "level_means": [_number(v) for v in means[j]],
+                "level_means": [finite_or_none(v) for v in means[j]],
                 "level_centres": [float(lo + c * (hi - lo)) for c in centres_unit],
             })
     return table
-
-
-def _number(value: float) -> float | None:
-    """A float for the table, None where undefined (an empty level): the table stays JSON."""
-    value = float(value)
-    return value if np.isfinite(value) else None
 
 
 def sensitivity_ranking(table: Sequence[Mapping[str, Any]]) -> dict[str, list[str]]:
@@ -103,52 +98,19 @@ def sensitivity_ranking(table: Sequence[Mapping[str, Any]]) -> dict[str, list[st
     return {response: [f for _, f in sorted(items)] for response, items in out.items()}
 
 
-def plot_main_effects(table: Sequence[Mapping[str, Any]], path: str | Path, levels_axis: str = "level") -> Path:
-    """The main-effect figure (the paper's Fig. 8): one panel per response, mean response per
-    level for every factor. Written with matplotlib's object API (no pyplot state)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    responses = list(dict.fromkeys(row["response"] for row in table))
-    if not responses:
-        raise RlvError("sensitivity: nothing to plot (no responses with results)")
-    n = len(responses)
-    cols = min(n, 3)
-    rows_n = (n + cols - 1) // cols
-    fig = Figure(figsize=(4.2 * cols, 3.3 * rows_n), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(rows_n, cols, squeeze=False).ravel()
-    for ax, response in zip(axes, responses):
-        for row in (r for r in table if r["response"] == response):
-            means = [np.nan if v is None else v for v in row["level_means"]]
-            ax.plot(range(1, len(means) + 1), means, marker="o", label=row["factor"])
-        ax.set_title(response)
-        ax.set_xlabel(levels_axis)
-        ax.set_ylabel("mean response")
-        ax.set_xticks(range(1, len(means) + 1))
-        ax.grid(alpha=0.3)
-    for ax in axes[n:]:
-        ax.set_visible(False)
-    axes[0].legend(fontsize="small")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
-
-
 def sensitivity(
     out_dir: str | Path,
     responses: Sequence[str] | None = None,
     levels: int = 5,
-    figure: str | Path | None = None,
 ) -> dict[str, Any]:
     """Main effects of the design variables on the responses of the DOE in ``out_dir``.
 
     ``responses`` are result columns: a geometry response (``alpha_deg``, ``l_max``...) or a
     landing response of one condition as ``COND.NAME`` (``cond1.a_max``); default: alpha_deg,
     l_max, margin, and a_max, f_max, s_max, c_min in each condition. Geometry responses use
-    the samples with a valid topology, landing responses the successful runs. Writes the figure
-    to ``figure`` if given. Returns {"levels", "table", "ranking", "figure", "samples"}.
+    the samples with a valid topology, landing responses the successful runs. Returns {"levels",
+    "table", "ranking", "figure", "samples"}; ``figure`` is None here, the caller draws it
+    (:func:`rlv_mujoco.report.plot_main_effects`) and records where.
     """
     from .store import DATABASE_NAME, DoeStore
 
@@ -199,6 +161,4 @@ def sensitivity(
         "samples": {r: int(np.isfinite(y_by_response[r]).sum()) for r in responses},
         "figure": None,
     }
-    if figure is not None:
-        out["figure"] = str(plot_main_effects(table, figure))
     return out

@@ -164,6 +164,17 @@ class CoHistory:
                 "j_median": np.asarray(self.j_median), "j_max": np.asarray(self.j_max),
                 "consistent": np.asarray(self.consistent)}
 
+    _KEYS = ("subject_names", "n_eval", "j_min", "j_median", "j_max", "consistent", "phase")
+
+    def to_dict(self) -> dict:
+        """JSON-ready (the order of the saved files)."""
+        return {k: getattr(self, k) for k in self._KEYS}
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "CoHistory":
+        """From :meth:`to_dict` (``consistent`` may be missing from an older file)."""
+        return cls(**{k: list(data[k]) for k in cls._KEYS if k in data})
+
 
 @dataclass
 class CoResult:
@@ -199,8 +210,7 @@ class CoResult:
             "Z": self.Z.tolist(), "F": self.F.tolist(), "J": self.J.tolist(),
             "subject_x": [x.tolist() for x in self.subject_x],
             "feasible": self.feasible.tolist(),
-            "history": {k: getattr(self.history, k) for k in
-                        ("subject_names", "n_eval", "j_min", "j_median", "j_max", "consistent", "phase")},
+            "history": self.history.to_dict(),
             "counts": self.counts, "n_system_evals": self.n_system_evals, "polished": self.polished,
         }
 

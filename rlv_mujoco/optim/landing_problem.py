@@ -26,6 +26,7 @@ point (normalised objectives), each simulated for real until one meets every req
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -35,6 +36,7 @@ import numpy as np
 
 from ..config import Config, apply_design
 from ..errors import RlvError
+from ..responses import KINEMATIC_RESPONSES, check, response
 from .co import CollaborativeOptimization, CoResult, Subject
 
 __all__ = [
@@ -47,14 +49,21 @@ __all__ = [
     "front_igd",
     "ideal_point_order",
     "requirement_checks",
-    "Verification",
+    "Check",
+    "Candidate",
+    "CandidateSearch",
     "verify_candidates",
     "nearest_consistent",
 ]
 
 HARD_POINT_PREFIXES = ("a_", "b_", "c_")
+#: The requirements of each critical condition (pipeline.md section 4), in the order of its
+#: subject's constraints; limits and senses come from the response registry.
+CONDITION_REQUIREMENTS = {"cond1": ("a_max", "s_max", "stable"),
+                          "cond2": ("c_min", "s_max", "a_max", "stable")}
 #: Responses the landing problem needs from the surrogates (besides optional tilt models).
-REQUIRED_RESPONSES = ("cond1.a_max", "cond1.s_max", "cond2.a_max", "cond2.s_max", "cond2.c_min")
+REQUIRED_RESPONSES = tuple(f"{condition}.{name}" for condition, names in CONDITION_REQUIREMENTS.items()
+                           for name in names if response(name).surrogate)
 
 
 # --- exact geometry, vectorised -------------------------------------------------------------------
@@ -263,14 +272,25 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
             notes.append(f"every DOE landing in {condition} was stable: 'stable' is dropped from "
                          f"the {condition} subject (a constant cannot be learnt)")
             return []
-        name = f"{condition}.tilt_max_deg"
+        tilt = response("tilt_max_deg")
+        name = f"{condition}.{tilt.name}"
         if name not in available:
             notes.append(f"{condition}: some DOE landings were unstable; they were left out of the "
                          "surrogates (another regime) and stability is checked by the real "
                          "landings of the verification only")
             return []
-        notes.append(f"{condition}: stability as {name} <= tipping_limit_deg on a surrogate")
-        return [(name, req.tipping_limit_deg, "max")]
+        notes.append(f"{condition}: stability as {name} <= {tilt.requirement} on a surrogate")
+        return [(name, tilt.limit(req), tilt.sense)]
+
+    def requirement_rows(condition: str) -> list[tuple[str, float, str]]:
+        rows = []
+        for name in CONDITION_REQUIREMENTS[condition]:
+            entry = response(name)
+            if entry.sense == "true":  # a flag: learnt through the tilt, if at all
+                rows += stability_rows(condition)
+            else:
+                rows.append((f"{condition}.{name}", entry.limit(req), entry.sense))
+        return rows
 
     hard = [i for i, n in enumerate(names) if n.startswith(HARD_POINT_PREFIXES)]
     subjects = []
@@ -279,15 +299,9 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
         subjects.append(Subject("kinematics", hard, [_Kinematics(cfg, [names[i] for i in hard])],
                                 **common))
     everything = list(range(len(names)))
-    subjects.append(Subject("dynamics_cond1", everything, [_SurrogateConstraints(predict, [
-        ("cond1.a_max", req.accel_max, "max"),
-        ("cond1.s_max", req.stroke_max, "max"),
-        *stability_rows("cond1")])], **common))
-    subjects.append(Subject("dynamics_cond2", everything, [_SurrogateConstraints(predict, [
-        ("cond2.c_min", req.clearance_min, "min"),
-        ("cond2.s_max", req.stroke_max, "max"),
-        ("cond2.a_max", req.accel_max, "max"),
-        *stability_rows("cond2")])], **common))
+    for condition in CONDITION_REQUIREMENTS:
+        subjects.append(Subject(f"dynamics_{condition}", everything,
+                                [_SurrogateConstraints(predict, requirement_rows(condition))], **common))
 
     objective_names = ["a_max", "l_max"] + (["-c_min"] if third_objective else [])
     problem = LandingProblem(cfg=cfg, names=names, bounds=bounds, co=None,  # type: ignore[arg-type]
@@ -397,52 +411,72 @@ def ideal_point_order(F) -> np.ndarray:
     return np.argsort(distance, kind="stable")
 
 
-def requirement_checks(cfg: Config, geometry: Mapping, landings: Mapping[str, Mapping]) -> dict[str, dict]:
-    """Every requirement of docs/method.md section 5 on real results: name -> {value, limit, ok}.
+@dataclass
+class Check:
+    """One requirement on a real result: the value, its limit, whether it is met."""
+
+    value: object
+    limit: object
+    ok: bool
+
+
+def requirement_checks(cfg: Config, geometry: Mapping, landings: Mapping[str, Mapping]) -> dict[str, Check]:
+    """Every requirement of docs/method.md section 5 on real results: name -> :class:`Check`.
 
     ``geometry``: the kinematics result (dict with alpha_deg, margin, valid); ``landings``:
     ``{"cond1": {...}, "cond2": {...}}`` landing results (a_max, s_max, c_min, stable).
     """
     req = cfg.requirements
-    checks = {
-        "valid": {"value": bool(geometry["valid"]), "limit": True, "ok": bool(geometry["valid"])},
-        "alpha_deg": {"value": geometry["alpha_deg"], "limit": req.alpha_max_deg,
-                      "ok": bool(geometry["alpha_deg"] <= req.alpha_max_deg)},
-        "margin": {"value": geometry["margin"], "limit": req.margin_min,
-                   "ok": bool(geometry["margin"] >= req.margin_min)},
-    }
-    rules = {"cond1": (("a_max", "max", req.accel_max), ("s_max", "max", req.stroke_max)),
-             "cond2": (("c_min", "min", req.clearance_min), ("s_max", "max", req.stroke_max),
-                       ("a_max", "max", req.accel_max))}
-    for condition, items in rules.items():
-        landing = landings[condition]
-        for key, sense, limit in items:
-            value = float(landing[key])
-            ok = value <= limit if sense == "max" else value >= limit
-            checks[f"{condition}.{key}"] = {"value": value, "limit": limit, "ok": bool(ok)}
-        checks[f"{condition}.stable"] = {"value": bool(landing["stable"]), "limit": True,
-                                         "ok": bool(landing["stable"])}
+    checks = {r.name: Check(**check(r.name, geometry[r.name], req)) for r in KINEMATIC_RESPONSES}
+    for condition, names in CONDITION_REQUIREMENTS.items():
+        for name in names:
+            checks[f"{condition}.{name}"] = Check(**check(name, landings[condition][name], req))
     return checks
 
 
 @dataclass
-class Verification:
-    """The outcome of :func:`verify_candidates`.
+class Candidate:
+    """One Pareto point simulated for real: its index in the set, the design simulated (the CO
+    ``target`` itself, or the consistent design ``repair`` made of it, then ``repaired`` says
+    whether that succeeded), the exact geometry, the landings (``to_dict`` without the
+    trajectory), the requirement checks, ``ok`` and the names of the ``failed`` checks. The
+    study adds the surrogates' predictions at the design, the objectives at the target
+    (``F_target``) and at the design (``F``), and how far the design ``moved`` (scaled)."""
 
-    ``chosen``: index into the candidates of the first one meeting every requirement for real
-    (None if none did); ``tried``: one dict per candidate simulated, in order, with its index,
-    design, geometry, landings (to_dict without the trajectory), checks and ``ok``.
-    """
-
-    chosen: int | None
-    tried: list[dict]
-
-    @property
-    def chosen_record(self) -> dict | None:
-        return next((t for t in self.tried if t["index"] == self.chosen), None)
+    index: int
+    design: dict[str, float]
+    geometry: dict
+    landings: dict[str, dict]
+    target: dict[str, float]
+    repaired: bool | None
+    checks: dict[str, Check]
+    ok: bool
+    failed: list[str]
+    predicted: dict[str, float] = field(default_factory=dict)
+    F_target: list[float] | None = None
+    F: list[float] | None = None
+    moved: float | None = None
 
     def to_dict(self) -> dict:
-        return {"chosen": self.chosen, "tried": self.tried}
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["checks"] = {k: dataclasses.asdict(c) for k, c in self.checks.items()}
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "Candidate":
+        values = {f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data}
+        values["checks"] = {k: Check(**c) for k, c in data["checks"].items()}
+        return cls(**values)
+
+
+@dataclass
+class CandidateSearch:
+    """The outcome of :func:`verify_candidates`: ``chosen``, the index into the Pareto set of
+    the first candidate meeting every requirement for real (None if none did), and every
+    candidate ``tried``, in order."""
+
+    chosen: int | None
+    tried: list[Candidate]
 
 
 def _default_simulator(cfg: Config, condition: str) -> dict:
@@ -471,7 +505,7 @@ def evaluate_design(cfg: Config, design: Mapping[str, float], simulator: Callabl
 
 
 def verify_candidates(cfg: Config, names: Sequence[str], Z, F, *, simulator: Callable | None = None,
-                      max_candidates: int = 8, repair: Callable | None = None) -> Verification:
+                      max_candidates: int = 8, repair: Callable | None = None) -> CandidateSearch:
     """Simulate Pareto points for real, nearest the ideal point first, until one meets every
     requirement (docs/method.md section 8). ``simulator(cfg, condition) -> dict`` with a_max,
     f_max, s_max, c_min, stable (default: the MuJoCo landing). ``repair(z) -> (design, ok)``
@@ -486,18 +520,17 @@ def verify_candidates(cfg: Config, names: Sequence[str], Z, F, *, simulator: Cal
         if repair is not None:
             design, repaired = repair(Z[index])
         record = evaluate_design(cfg, dict(zip(names, design)), simulator)
-        record["target"] = {n: float(v) for n, v in zip(names, Z[index])}
-        record["repaired"] = repaired
         if record["geometry"]["valid"]:
             checks = requirement_checks(cfg, record["geometry"], record["landings"])
         else:
-            checks = {"valid": {"value": False, "limit": True, "ok": False}}
-        failed = [k for k, c in checks.items() if not c["ok"]]
-        tried.append({"index": int(index), **record, "checks": checks, "ok": not failed,
-                      "failed": failed})
+            checks = {"valid": Check(value=False, limit=True, ok=False)}
+        failed = [k for k, c in checks.items() if not c.ok]
+        tried.append(Candidate(index=int(index), **record,
+                               target={n: float(v) for n, v in zip(names, Z[index])},
+                               repaired=repaired, checks=checks, ok=not failed, failed=failed))
         if not failed:
-            return Verification(chosen=int(index), tried=tried)
-    return Verification(chosen=None, tried=tried)
+            return CandidateSearch(chosen=int(index), tried=tried)
+    return CandidateSearch(chosen=None, tried=tried)
 
 
 def nearest_consistent(problem: LandingProblem, z, margins: Mapping[str, float] | None = None,
