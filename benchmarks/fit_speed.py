@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from rlv_mujoco.fitting import surrogate_estimator, training_data, fit_surrogates
+from rlv_mujoco.study import DOE, VALIDATION
 from rlv_mujoco.surrogate import accuracy
 
 
@@ -62,8 +63,8 @@ def main() -> None:
     load_end = os.getloadavg()
 
     fresh = None
-    valid_dir = doe_dir / "validation" / "n50-seed1"
-    if (valid_dir / "doe.sqlite").is_file():
+    valid_dir = doe_dir / VALIDATION / "n50-seed1"
+    if (valid_dir / DOE).is_file():
         fresh = training_data(valid_dir)
 
     median = statistics.median(pruned_times)

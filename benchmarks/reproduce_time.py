@@ -18,6 +18,7 @@ import subprocess
 import time
 from pathlib import Path
 
+from rlv_mujoco import study
 from rlv_mujoco.config import load_config
 from rlv_mujoco.reproduce import FULL, QUICK, reproduce
 
@@ -51,18 +52,19 @@ def main() -> None:
     total = time.perf_counter() - start
     load_end = os.getloadavg()
 
-    reused = set(summary["reused"])
+    reused = set(summary.reused)
     rows = []
-    files = {"baseline": "baseline.json", "co_amga": "optimize_amga.json", "co_nsga2": "optimize_nsga2.json",
-             "all_at_once": "all_at_once.json", "verify_amga": "verification_amga.json",
-             "verify_nsga2": "verification_nsga2.json"}
-    for step, seconds in summary["timings"].items():
+    files = {"baseline": study.BASELINE, "all_at_once": study.ALL_AT_ONCE}
+    for algorithm in study.ALGORITHMS:
+        files[f"co_{algorithm}"] = study.optimum_file(algorithm)
+        files[f"verify_{algorithm}"] = study.verification_file(algorithm)
+    for step, seconds in summary.timings.items():
         if step == "total":
             continue
         note = "computed now"
-        if step == "doe" and "doe.sqlite" in reused:
+        if step == "doe" and study.DOE in reused:
             note = "reused (DOE already complete)"
-        elif step == "fit" and "surrogates.json" in reused:
+        elif step == "fit" and study.SURROGATES + ".json" in reused:
             note = "reused (surrogates already fitted)"
         elif step in files and files[step] in reused:
             earlier = _step_time(out_dir, files[step])
@@ -73,7 +75,7 @@ def main() -> None:
     # nproc honours OMP_NUM_THREADS (often set to 1 for BLAS): ask without it
     clean = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OMP_THREAD_LIMIT")}
     nproc = subprocess.run(["nproc"], capture_output=True, text=True, env=clean).stdout.strip()
-    s = summary["settings"]
+    s = summary.settings.to_dict()
     text = [
         f"## `rlv reproduce` wall time{(' - ' + args.label) if args.label else ''}",
         "",

@@ -96,9 +96,11 @@ class Response:
         return True
 
     def display(self, value: Any) -> str:
-        """The value as a table shows it, without the unit."""
+        """The value as a table shows it, without the unit (a word as it is)."""
         if isinstance(value, bool) or self.sense == "true":
             return "yes" if value else "no"
+        if isinstance(value, str) or value is None:
+            return "-" if value is None else value
         return f"{float(value) * self.scale:.{self.digits}f}"
 
     def display_limit(self, limit: float) -> str:
@@ -123,7 +125,7 @@ LANDING_RESPONSES: tuple[Response, ...] = (
              sense="min", surrogate=True, worse="lower", display_unit="m", digits=4),
     Response("tilt_max_deg", "deg", "peak tilt", requirement="tipping_limit_deg", sense="max",
              worse="higher", display_unit="deg", digits=3),
-    Response("stable", "", "stable (no tip-over, body off the ground)", sense="true"),
+    Response("stable", "", "stable (no tip-over)", sense="true"),
     Response("energy_error", "", "energy budget error", scale=100.0, display_unit="%", digits=3),
 )
 

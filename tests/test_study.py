@@ -21,7 +21,7 @@ from rlv_mujoco.fitting import fit_doe
 from rlv_mujoco.optim.co import CoHistory
 from rlv_mujoco.optim.landing_problem import Candidate, Check
 from rlv_mujoco.study import (
-    ALL_AT_ONCE, DOE, SURROGATES, AllAtOnce, Optimum, Stability, StudyDir, Verification,
+    ALL_AT_ONCE, DOE, FULL, SURROGATES, AllAtOnce, Optimum, Stability, StudyDir, Verification,
 )
 from rlv_mujoco.surrogate import RBFSurrogate
 
@@ -191,3 +191,12 @@ def test_typed_results_round_trip_through_their_json():
     back = Verification.from_dict(data)
     assert back.chosen_candidate.checks["cond1.a_max"].limit == 50.0
     assert back.to_dict() == data
+
+
+def test_tampered_settings_of_an_earlier_reproduce_are_one_line(copy_a):
+    (copy_a / "reproduce.json").write_text(json.dumps({"settings": {**FULL.to_dict(), "co_evals": -5}}))
+    with pytest.raises(RlvError, match="settings.co_evals: must be a whole number >= 2"):
+        StudyDir(copy_a).settings()
+    result = runner.invoke(app, ["optimize", str(copy_a), "-j", "1"])
+    assert result.exit_code == 2 and len(result.output.strip().splitlines()) == 1
+    assert "co_evals" in result.output

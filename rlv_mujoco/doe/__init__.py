@@ -84,29 +84,9 @@ def run_doe(
     Returns a JSON-ready summary: paths, counts per condition, plan spacing, timing.
     """
     start = time.perf_counter()
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
-        raise ConfigError(f"samples: must be a whole number >= 2, got {samples!r}")
-    if not cfg.design_space:
-        raise ConfigError("design_space: no design variables to sample")
-    conditions = list(default_conditions(cfg) if conditions is None else conditions)
-    if not conditions:
-        raise ConfigError("conditions: no landing condition to simulate")
-    for name in conditions:
-        cfg.condition(name)  # raises ConfigError naming the unknown one
-    if len(set(conditions)) != len(conditions):
-        raise ConfigError(f"conditions: listed twice in {conditions}")
+    conditions = _check_request(cfg, samples, conditions)
     n_workers = default_workers() if workers is None else check_workers(workers)
-
-    names = list(cfg.design_space)
-    expected = {
-        "config_digest": cfg.digest(),
-        "seed": int(seed),
-        "n_samples": samples,
-        "names": names,
-        "bounds": [list(cfg.design_space[n]) for n in names],
-        "conditions": conditions,
-        "evaluator": _evaluator_name(evaluator),
-    }
+    expected = _expected_meta(cfg, samples, seed, conditions, evaluator)
     with ExitStack() as stack:
         store = stack.enter_context(DoeStore(out_dir))
         pool = None
@@ -124,32 +104,13 @@ def run_doe(
             plan_info = stored.get("plan", {})
         else:
             start_pool()
-            plan = make_plan(cfg.design_space, samples, seed, **(plan_options or {}))
-            plan_info = {
-                "min_distance": plan.lhs.min_distance,
-                "phi_p": plan.lhs.phi_p,
-                "p": plan.lhs.p,
-                "initial_min_distance": plan.lhs.initial_min_distance,
-                "iterations": plan.lhs.iterations,
-            }
-            store.initialise(
-                {**expected, "plan": plan_info, "config_source": cfg.source, "config": dict(cfg.raw),
-                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")},
-                plan.names, plan.points,
-            )
-        names, points = store.plan()
-        done = store.done()
-        tasks = []
-        for sample, row in enumerate(points):
-            missing = [c for c in conditions if (sample, c) not in done]
-            if missing:
-                tasks.append((sample, dict(zip(names, map(float, row))), missing))
+            plan_info = _new_plan(cfg, store, expected, samples, seed, plan_options)
+        tasks = _pending(store, conditions)
         finished = samples - len(tasks)
         if progress is not None:
             progress(finished, samples)
 
         batches = make_batches(tasks, n_workers, batch_size)
-        evaluated = 0
         if scheduler is None:
             if batches:
                 start_pool()
@@ -167,7 +128,7 @@ def run_doe(
             "csv": str(csv_path),
             "samples": samples,
             "conditions": conditions,
-            "design_variables": names,
+            "design_variables": expected["names"],
             "seed": int(seed),
             "evaluated": evaluated,
             "resumed": samples - len(tasks),
@@ -177,6 +138,67 @@ def run_doe(
             "scheduler": None if scheduler is None else str(scheduler),
             "wall_time": time.perf_counter() - start,
         }
+
+
+def _check_request(cfg: Config, samples: int, conditions: Sequence[str] | None) -> list[str]:
+    """The conditions to simulate, after checking the request (ConfigError naming the field)."""
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
+        raise ConfigError(f"samples: must be a whole number >= 2, got {samples!r}")
+    if not cfg.design_space:
+        raise ConfigError("design_space: no design variables to sample")
+    conditions = list(default_conditions(cfg) if conditions is None else conditions)
+    if not conditions:
+        raise ConfigError("conditions: no landing condition to simulate")
+    for name in conditions:
+        cfg.condition(name)  # raises ConfigError naming the unknown one
+    if len(set(conditions)) != len(conditions):
+        raise ConfigError(f"conditions: listed twice in {conditions}")
+    return conditions
+
+
+def _expected_meta(cfg: Config, samples: int, seed: int, conditions: list[str], evaluator) -> dict:
+    """The settings a DIR must have been made with to be resumed (store.RESUME_KEYS)."""
+    names = list(cfg.design_space)
+    return {
+        "config_digest": cfg.digest(),
+        "seed": int(seed),
+        "n_samples": samples,
+        "names": names,
+        "bounds": [list(cfg.design_space[n]) for n in names],
+        "conditions": conditions,
+        "evaluator": _evaluator_name(evaluator),
+    }
+
+
+def _new_plan(cfg: Config, store: DoeStore, expected: dict, samples: int, seed: int,
+              plan_options: dict | None) -> dict:
+    """Make the plan of a new DOE and store it with the settings; returns its spacing."""
+    plan = make_plan(cfg.design_space, samples, seed, **(plan_options or {}))
+    plan_info = {
+        "min_distance": plan.lhs.min_distance,
+        "phi_p": plan.lhs.phi_p,
+        "p": plan.lhs.p,
+        "initial_min_distance": plan.lhs.initial_min_distance,
+        "iterations": plan.lhs.iterations,
+    }
+    store.initialise(
+        {**expected, "plan": plan_info, "config_source": cfg.source, "config": dict(cfg.raw),
+         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")},
+        plan.names, plan.points,
+    )
+    return plan_info
+
+
+def _pending(store: DoeStore, conditions: list[str]) -> list[tuple[int, dict, list[str]]]:
+    """(sample, design, conditions still to run) of every sample not finished."""
+    names, points = store.plan()
+    done = store.done()
+    tasks = []
+    for sample, row in enumerate(points):
+        missing = [c for c in conditions if (sample, c) not in done]
+        if missing:
+            tasks.append((sample, dict(zip(names, map(float, row))), missing))
+    return tasks
 
 
 def _drain(results, store: DoeStore, conditions, progress, finished: int, total: int):
