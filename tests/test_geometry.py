@@ -53,3 +53,28 @@ def test_shell_not_passing_dead_point_is_invalid(reference_cfg):
     cfg = with_overrides(reference_cfg, {"leg.a": [1.2, -0.5, 0.0]})
     g = geometry(cfg)
     assert not g.valid and "dead point" in g.reason
+
+
+def test_the_batch_form_rows_by_hand(reference_cfg):
+    """kinematics() of three legs at once: the hand-worked one, a shell too short, a hinge gap
+    of zero; each row's values and its violated condition, and geometry() agrees row by row."""
+    import numpy as np
+
+    from rlv_mujoco.geometry import kinematics
+
+    a = np.array([[1.2, 1.0, 0.3], [1.2, 4.5, 0.0], [0.9, 0.5, 0.0]])
+    b = np.array([[0.7, 0.0, 0.0], [0.9, 0.5, 0.0], [0.9, 0.5, 0.0]])
+    c = np.array([[3.7, -3.0, 0.0], [1.8, -0.5, 0.0], [4.05, -1.1, 0.0]])
+    k = kinematics(a, b, c, reference_cfg.sleeve)
+    assert list(k["valid"]) == [True, False, False]
+    assert k["alpha_deg"][0] == pytest.approx(math.degrees(math.atan(0.5)))
+    assert k["shell_length"][0] == pytest.approx(math.sqrt(18))
+    # row 1: |BC| = hypot(0.9, 1.0) = 1.345 < |A'B| = hypot(0.3, 4.0) = 4.011: the second condition
+    assert k["violations"][1, 1] == pytest.approx(math.hypot(0.3, 4.0) - math.hypot(0.9, 1.0))
+    assert k["topology"][1] > 0
+    assert k["violations"][2, 0] == pytest.approx(1e-9)  # row 2: A' on B, no lever
+    for row, needle in ((1, "longer than"), (2, "coincide")):
+        cfg = with_overrides(reference_cfg, {"leg.a": a[row].tolist(), "leg.b": b[row].tolist(),
+                                             "leg.c": c[row].tolist()})
+        single = geometry(cfg)
+        assert not single.valid and needle in single.reason

@@ -11,11 +11,10 @@ import pytest
 
 from rlv_mujoco.config import apply_design, design_vector, load_config
 from rlv_mujoco.errors import RlvError
-from rlv_mujoco.geometry import geometry
+from rlv_mujoco.geometry import geometry, geometry_batch
 from rlv_mujoco.optim.landing_problem import (
     build_landing_problem,
     front_igd,
-    geometry_batch,
     ideal_point_order,
     solve_all_at_once,
     verify_candidates,
@@ -74,12 +73,17 @@ def test_batch_geometry_equals_scalar_geometry(cfg):
     bounds = np.array([cfg.design_space[n] for n in names])
     X = bounds[:, 0] + rng.random((12, len(names))) * (bounds[:, 1] - bounds[:, 0])
     batch = geometry_batch(cfg, names, X)
+    co = geometry_batch(cfg, names, X, "co")  # the optimiser's rounding of the same formulas
     for row, x in enumerate(X):
+        # one kinematics: the scalar result is a row of the batch, to the last bit
         single = geometry(apply_design(cfg, dict(zip(names, x))))
-        assert batch["valid"][row] == single.valid
-        assert batch["alpha_deg"][row] == pytest.approx(single.alpha_deg, abs=1e-9)
-        assert batch["margin"][row] == pytest.approx(single.margin, abs=1e-9)
-        assert batch["l_max"][row] == pytest.approx(single.l_max, abs=1e-12)
+        assert batch["valid"][row] == single.valid == co["valid"][row]
+        assert batch["alpha_deg"][row] == single.alpha_deg
+        assert batch["margin"][row] == single.margin
+        assert batch["l_max"][row] == single.l_max
+        assert co["alpha_deg"][row] == pytest.approx(single.alpha_deg, rel=1e-15)
+        assert co["l_max"][row] == pytest.approx(single.l_max, rel=1e-15)
+        assert co["margin"][row] == pytest.approx(single.margin, abs=1e-14)
 
 
 def test_alpha_violation_is_infeasible_and_subject_finds_a_feasible_copy(cfg):

@@ -6,7 +6,8 @@ subjects:
 
 1. kinematics: a local copy of the hard-point variables (``a_*``, ``b_*``, ``c_*``), with
    alpha <= alpha_max_deg, e >= margin_min and a valid deploy topology, on the exact geometry
-   (:func:`geometry_batch`, the closed form of :func:`rlv_mujoco.geometry.geometry`, vectorised);
+   (:func:`rlv_mujoco.geometry.geometry_batch`: the kinematics whose single row is
+   :func:`rlv_mujoco.geometry.geometry`, rounded as the reference fronts were, CO_ROUNDING);
 2. dynamics in cond1: a local copy of all variables, a_max <= accel_max and s_max <= stroke_max
    on the surrogates;
 3. dynamics in cond2: c_min >= clearance_min, s_max <= stroke_max, a_max <= accel_max on the
@@ -36,12 +37,11 @@ import numpy as np
 
 from ..config import Config, apply_design
 from ..errors import RlvError
+from ..geometry import geometry_batch, is_hard_point
 from ..responses import KINEMATIC_RESPONSES, check, response
 from .co import CollaborativeOptimization, CoResult, Subject
 
 __all__ = [
-    "HARD_POINT_PREFIXES",
-    "geometry_batch",
     "LandingProblem",
     "build_landing_problem",
     "make_algorithm",
@@ -56,7 +56,9 @@ __all__ = [
     "nearest_consistent",
 ]
 
-HARD_POINT_PREFIXES = ("a_", "b_", "c_")
+#: The rounding of the exact geometry in the optimiser (rlv_mujoco.geometry, ROUNDINGS): the
+#: one the reference fronts were computed with.
+CO_ROUNDING = "co"
 #: The requirements of each critical condition (pipeline.md section 4), in the order of its
 #: subject's constraints; limits and senses come from the response registry.
 CONDITION_REQUIREMENTS = {"cond1": ("a_max", "s_max", "stable"),
@@ -64,61 +66,6 @@ CONDITION_REQUIREMENTS = {"cond1": ("a_max", "s_max", "stable"),
 #: Responses the landing problem needs from the surrogates (besides optional tilt models).
 REQUIRED_RESPONSES = tuple(f"{condition}.{name}" for condition, names in CONDITION_REQUIREMENTS.items()
                            for name in names if response(name).surrogate)
-
-
-# --- exact geometry, vectorised -------------------------------------------------------------------
-
-
-def geometry_batch(cfg: Config, names: Sequence[str], X) -> dict[str, np.ndarray]:
-    """alpha_deg, l_max, margin, valid (and the topology violation) for each row of X.
-
-    ``X`` (n, len(names)) holds design variables in physical units; hard points not among
-    ``names`` keep the config's values. The formulas are those of
-    :func:`rlv_mujoco.geometry.geometry` (docs/model.md, "Deploy and retract"). ``topology`` is a
-    continuous measure of how far a design is from a valid topology (<= 0 when valid), so a
-    search can move back toward validity; alpha and margin of invalid rows are NaN.
-    """
-    X = np.atleast_2d(np.asarray(X, dtype=float))
-    if X.shape[1] != len(names):
-        raise ValueError(f"X: expected {len(names)} columns ({', '.join(names)}), got {X.shape[1]}")
-    n = X.shape[0]
-    points = {p: np.tile(np.asarray(getattr(cfg.leg, p), float), (n, 1)) for p in "abc"}
-    axes = {"x": 0, "y": 1, "z": 2}
-    for column, name in enumerate(names):
-        if len(name) == 3 and name[0] in points and name[1] == "_" and name[2] in axes:
-            points[name[0]][:, axes[name[2]]] = X[:, column]
-    a3, b3, c3 = points["a"], points["b"], points["c"]
-    shell = c3[:, :2] - b3[:, :2]
-    to_a = a3[:, :2] - b3[:, :2]
-    shell_length = np.hypot(shell[:, 0], shell[:, 1])
-    hinge_gap = np.hypot(to_a[:, 0], to_a[:, 1])
-    angle_c = np.arctan2(shell[:, 0], shell[:, 1])
-    angle_d = np.arctan2(to_a[:, 0], to_a[:, 1])
-    # Each term <= 0 when its topology condition holds (geometry.py's reasons, in order).
-    topology = np.max(np.column_stack([
-        1e-9 - hinge_gap,
-        hinge_gap - shell_length,
-        -angle_c,
-        -angle_d,
-        angle_d - angle_c,
-    ]), axis=1)
-    valid = topology < 0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        d2 = b3[:, :2] + (shell_length / hinge_gap)[:, None] * to_a
-    d3 = np.column_stack([d2, np.zeros(n)])
-    l_max = np.linalg.norm(a3 - c3, axis=1)
-    l_min = np.linalg.norm(a3 - d3, axis=1)
-    sleeve = cfg.sleeve
-    sleeve_length = (l_max - sleeve.cap_length + 2 * sleeve.lock_length) / 3
-    margin = l_min - (sleeve_length + sleeve.cap_length)
-    alpha_deg = np.degrees(angle_d)
-    return {
-        "alpha_deg": np.where(valid, alpha_deg, np.nan),
-        "l_max": l_max,
-        "margin": np.where(valid, margin, np.nan),
-        "valid": valid,
-        "topology": topology,
-    }
 
 
 # --- the problem ------------------------------------------------------------------------------------
@@ -131,7 +78,7 @@ class _Kinematics:
         self.cfg, self.names = cfg, list(names)
 
     def __call__(self, X):
-        geo = geometry_batch(self.cfg, self.names, X)
+        geo = geometry_batch(self.cfg, self.names, X, CO_ROUNDING)
         req = self.cfg.requirements
         # Invalid rows: alpha and margin undefined; count them violated by the topology gap.
         bad = 1.0 + np.maximum(geo["topology"], 0.0) * 10.0
@@ -206,7 +153,7 @@ class LandingProblem:
             if name == "a_max":
                 out.append(self.predict("cond1.a_max", Z))
             elif name == "l_max":
-                out.append(geometry_batch(self.cfg, self.names, Z)["l_max"])
+                out.append(geometry_batch(self.cfg, self.names, Z, CO_ROUNDING)["l_max"])
             else:  # "-c_min"
                 out.append(-self.predict("cond2.c_min", Z))
         return np.column_stack(out)
@@ -292,7 +239,7 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
                 rows.append((f"{condition}.{name}", entry.limit(req), entry.sense))
         return rows
 
-    hard = [i for i, n in enumerate(names) if n.startswith(HARD_POINT_PREFIXES)]
+    hard = [i for i, n in enumerate(names) if is_hard_point(n)]
     subjects = []
     common = dict(vectorized=True, max_evals=max_evals, polish_evals=polish_evals)
     if hard:
