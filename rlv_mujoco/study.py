@@ -202,20 +202,14 @@ class StepResult:
 
 
 @dataclass
-class Evaluation(StepResult):
-    """One design evaluated for real: its values, the exact geometry and a landing per
-    condition (each ``LandingResult.to_dict()`` without the trajectory)."""
+class Baseline(StepResult):
+    """The config's own design evaluated for real (DIR/baseline.json): its values, the exact
+    geometry and a landing per condition (each ``LandingResult.to_dict()`` without the
+    trajectory)."""
 
     design: dict[str, float]
     geometry: dict[str, Any]
     landings: dict[str, dict[str, Any]]
-
-    def landing(self, condition: str) -> dict[str, Any]:
-        return self.landings[condition]
-
-
-class Baseline(Evaluation):
-    """The config's own design (DIR/baseline.json)."""
 
     def objectives(self) -> tuple[float, float]:
         """The system objectives of the real baseline: (a_max in cond1, L_max)."""
@@ -452,6 +446,9 @@ class ReproduceSummary:
 
 # --- the directory -------------------------------------------------------------------------------
 
+# Result columns that change from one run of the same sample to the next.
+_TIMING_COLUMNS = ("wall_time", "cpu_time")
+
 
 class StudyDir:
     """A study directory (module docstring): its files, its DOE, the config that made it, the
@@ -509,12 +506,15 @@ class StudyDir:
         with self._store() as store:
             meta = store.meta()
             names, points = store.plan()
-            rows = [{k: v for k, v in r.items() if k not in ("wall_time", "cpu_time")}
-                    for r in store.results()]
+            columns = [c for c in store.columns() if c not in _TIMING_COLUMNS]
+            rows = store.results()
         settings = {k: meta.get(k) for k in ("config_digest", "seed", "n_samples", "names", "bounds",
                                              "conditions", "evaluator")}
-        plan = hashlib.sha256(np.ascontiguousarray(points).tobytes()).hexdigest()
-        return digest({"settings": settings, "names": names, "plan": plan, "results": rows})
+        h = hashlib.sha256(json.dumps([settings, names, columns], sort_keys=True).encode())
+        h.update(np.ascontiguousarray(points).tobytes())
+        for row in rows:  # repr keeps every digit of a float
+            h.update(repr(tuple(row[c] for c in columns)).encode())
+        return h.hexdigest()[:16]
 
     def doe_stability(self) -> dict[str, Stability]:
         """Per condition: the successful DOE landings and how many were unstable."""
@@ -557,9 +557,12 @@ class StudyDir:
                            f"variables {doe.get('names')} in its order; {refit}")
         if document.get("bounds") != doe.get("bounds"):
             raise RlvError(f"{json_path}: fitted with other design bounds than this DOE's; {refit}")
-        if meta.get("doe_digest") != self.doe_digest():
+        if "doe_digest" not in meta:
+            raise RlvError(f"{json_path}: written by an older rlv fit, which did not record the DOE "
+                           f"it was fitted on; {refit}")
+        if meta["doe_digest"] != self.doe_digest():
             raise RlvError(f"{json_path}: fitted on other DOE contents than {self.file(DOE)} holds now "
-                           f"(a result added, changed or deleted since, or an older rlv fit); {refit}")
+                           f"(a result added, changed or deleted since); {refit}")
 
     def surrogates(self):
         """The surrogates of DIR (a SurrogateSet), checked by :meth:`check_surrogates`."""
@@ -618,8 +621,7 @@ class StudyDir:
                 return stored
         start = time.perf_counter()
         value = compute()
-        value.inputs, value.step_wall_time = inputs, None
-        value.step_wall_time = time.perf_counter() - start
+        value.inputs, value.step_wall_time = inputs, time.perf_counter() - start
         self.write(name, value)
         stored = self.read(name, result)
         if stored is None:  # a bug: what was written does not read back
