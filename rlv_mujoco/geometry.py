@@ -123,7 +123,7 @@ def hard_points(cfg: Config, names: Sequence[str] = (), X=None) -> tuple[np.ndar
 
 def kinematics(a3: np.ndarray, b3: np.ndarray, c3: np.ndarray, sleeve,
                rounding: str = "landing") -> dict[str, np.ndarray]:
-    """The deploy/retract kinematics of n legs at once (model.md, "Deploy/retract"): hard points
+    """The deploy/retract kinematics of n legs at once (docs/model.md, "Deploy and retract"): hard points
     A, B, C (n, 3) and the sleeve (cap and lock lengths). Every entry is an (n,) array, D and E
     (n, 3): the lengths, angles and margin, ``violations`` (n, 5), each column <= 0 when its
     topology condition holds (the hinge gap is not zero, the shell outreaches it, the shell

@@ -191,7 +191,7 @@ def test_visiting_distribution_schedule_and_reanneal_by_hand():
     from rlv_mujoco.optim.asa import VisitingDistribution
 
     D = 2
-    c = -math.log(1e-5) * math.exp(-math.log(100.0) / D)  # m exp(-n / D), pipeline.md section 5
+    c = -math.log(1e-5) * math.exp(-math.log(100.0) / D)  # m exp(-n / D), docs/method.md section 7
     visiting = VisitingDistribution(np.zeros(D), np.array([1.0, 4.0]), np.random.default_rng(0),
                                     c, 1.0 / D, 1.0)
     visiting.k[:] = [0.0, 16.0]

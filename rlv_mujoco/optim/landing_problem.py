@@ -59,7 +59,7 @@ __all__ = [
 #: The rounding of the exact geometry in the optimiser (rlv_mujoco.geometry, ROUNDINGS): the
 #: one the reference fronts were computed with.
 CO_ROUNDING = "co"
-#: The requirements of each critical condition (pipeline.md section 4), in the order of its
+#: The requirements of each critical condition (docs/method.md section 5), in the order of its
 #: subject's constraints; limits and senses come from the response registry.
 CONDITION_REQUIREMENTS = {"cond1": ("a_max", "s_max", "stable"),
                           "cond2": ("c_min", "s_max", "a_max", "stable")}
