@@ -486,13 +486,17 @@ class StudyDir:
         expected, source = meta.get("config_digest"), meta.get("config_source")
         if path is None and overrides is None and isinstance(meta.get("config"), Mapping):
             cfg = config_from_dict(meta["config"])
+            if cfg.digest() != expected:
+                raise RlvError(f"{self.file(DOE)}: the config it stores does not match its digest "
+                               f"(edited?); make the DOE again")
             return dataclasses.replace(cfg, source=source or cfg.source)
+        if path is not None and not Path(path).is_file():
+            raise RlvError(f"{path}: no such config file")
         candidates = [Path(path)] if path is not None else (
             [Path(source), self.path / source] if source and source != "<dict>" else [])
         found = next((p for p in candidates if p.is_file()), None)
         if found is None:
-            raise RlvError(f"{self.path}: its config {str(path or source)!r} is not found; pass it "
-                           "(rlv fit --config)")
+            raise RlvError(f"{self.path}: its config {source!r} is not found; pass it (rlv fit --config)")
         cfg = load_config(found, overrides)
         if cfg.digest() != expected:
             raise RlvError(f"{self.path}: made with another config than {found}"
@@ -562,7 +566,7 @@ class StudyDir:
                            f"it was fitted on; {refit}")
         if meta["doe_digest"] != self.doe_digest():
             raise RlvError(f"{json_path}: fitted on other DOE contents than {self.file(DOE)} holds now "
-                           f"(a result added, changed or deleted since); {refit}")
+                           f"(a result added, changed or deleted since, or fitted by another version); {refit}")
 
     def surrogates(self):
         """The surrogates of DIR (a SurrogateSet), checked by :meth:`check_surrogates`."""

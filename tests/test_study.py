@@ -128,6 +128,16 @@ def test_the_one_config_rule(tmp_path, doe_b):
     with pytest.raises(RlvError, match="pass the same config and overrides"):
         StudyDir(old).config()
     assert StudyDir(old).config(overrides=HEAVIER).digest() == heavier.digest()
+    # a stored config edited by hand no longer matches the DOE's digest
+    edited = tmp_path / "edited"
+    shutil.copytree(doe_b, edited)
+    with sqlite3.connect(edited / DOE) as connection:
+        (text,) = connection.execute("SELECT value FROM meta WHERE key = 'config'").fetchone()
+        raw = json.loads(text)
+        raw["vehicle"]["mass"] = 5000.0
+        connection.execute("UPDATE meta SET value = ? WHERE key = 'config'", (json.dumps(raw),))
+    with pytest.raises(RlvError, match="does not match its digest"):
+        StudyDir(edited).config()
     # `rlv fit --set` goes through the same rule
     result = runner.invoke(app, ["fit", str(old), "--validate", "2", "-j", "1", "--set", "vehicle.mass=7000"])
     assert result.exit_code == 2 and "made with another config" in result.output
