@@ -30,7 +30,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--json", type=Path, default=None, help="write every run here")
     args = parser.parse_args()
-    cfg = load_config(ROOT / "configs" / "reference_sweep.toml")
+    cfg = load_config(ROOT / "configs" / "reference.toml")
 
     start = time.perf_counter()
     result = sweep(cfg, args.samples, seed=args.seed, workers=args.workers, top=5)

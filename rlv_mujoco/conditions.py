@@ -55,6 +55,7 @@ RUN_KEYS = (
     "a_max", "t_a_max", "f_max", "t_f_max", "s_max", "t_s_max", "c_min", "t_c_min",
     "tilt_max_deg", "stable", "energy_error",
 )
+OPTIONAL_RUN_KEYS = ("outcome",)  # kept in a run's record when the landing result has them
 _RUN_CONDITION = "sweep_run"  # the name a run's condition is injected under in its worker
 
 
@@ -151,6 +152,7 @@ def run_one(raw: Mapping[str, Any], cond: Mapping[str, Any], timestep: float = T
         return record
     values = result.to_dict()
     record.update({k: values[k] for k in RUN_KEYS}, legs=values["legs"], error=None)
+    record.update({k: values[k] for k in OPTIONAL_RUN_KEYS if k in values})
     return record
 
 
@@ -165,8 +167,11 @@ def run_conditions(
     workers: int = 1,
     timestep: float = TIMESTEP,
     progress: Progress | None = None,
+    pool=None,
 ) -> list[dict]:
-    """Land ``cfg`` in every condition dict, on ``workers`` processes; records in input order.
+    """Land ``cfg`` in every condition dict, on ``workers`` processes (or on ``pool``, local
+    worker processes already started: :func:`rlv_mujoco.parallel.process_pool`); records in
+    input order.
 
     A record is the condition dict plus the responses (a_max, t_a_max, f_max, t_f_max, s_max,
     t_s_max, c_min, t_c_min, tilt_max_deg, stable, energy_error), ``legs`` and ``error`` (None,
@@ -186,7 +191,7 @@ def run_conditions(
     batches = [list(range(i, min(i + size, total))) for i in range(0, total, size)]
     work = [[conditions[i] for i in batch] for batch in batches]
     for index, batch_records in map_batches(_run_batch, work, args=(dict(cfg.raw), timestep),
-                                            workers=workers, prepare=load_native_laws):
+                                            workers=workers, pool=pool, prepare=load_native_laws):
         for i, record in zip(batches[index], batch_records):
             records[i] = record
         done += len(batch_records)
@@ -259,7 +264,7 @@ def sweep(
     """Sweep ``cfg.condition_space``: sample, run (with the config's touchdown conditions, or the
     names in ``reference``), rank. Raises ConfigError when the config has no [condition_space]."""
     if cfg.condition_space is None:
-        raise ConfigError("condition_space: missing table (bounds of the sweep); see configs/reference_sweep.toml")
+        raise ConfigError("condition_space: missing table (bounds of the sweep); see configs/reference.toml")
     conditions = sample_conditions(cfg.condition_space, samples, seed=seed, corners=corners)
     if reference is None:
         reference = [n for n, c in cfg.conditions.items() if not c.is_drop]

@@ -161,6 +161,9 @@ class Requirements:
     clearance_min: float = _f("m", "[0, 100]", "Smallest clearance c_min between the vehicle bottom and the ground.")
     margin_min: float = _f("m", "[-10, 10]", "Smallest sleeve length margin e = L_min - L_ret.")
     tipping_limit_deg: float = _f("deg", "(0, 90]", "Tilt of the axis beyond which a landing counts as a tip-over.")
+    failure_probability_max: float = _f(
+        "", "(0, 1)", "Largest share of the touchdowns drawn from [dispersion] allowed to break a requirement "
+        "(rlv montecarlo; docs/robust.md). 0.0027 is the 3-sigma 99.73 % success.", default=0.0027)
 
 
 @dataclass(frozen=True)
@@ -221,6 +224,47 @@ class ConditionSpace:
         return tuple(n for n in CONDITION_DIMENSIONS if self.bounds[n][0] < self.bounds[n][1])
 
 
+# Distributions of a [dispersion] dimension and the parameters each takes (docs/robust.md).
+DISTRIBUTIONS: dict[str, tuple[str, ...]] = {
+    "fixed": ("value",),
+    "uniform": ("low", "high"),
+    "normal": ("mean", "sd", "low", "high"),
+    "rayleigh": ("scale", "high"),
+}
+
+
+@dataclass(frozen=True)
+class Marginal:
+    """One dimension's touchdown distribution: ``dist`` with its parameters (docs/robust.md).
+
+    ``normal`` is truncated to [low, high]; ``rayleigh`` (the magnitude of a 2-D normal of sd
+    ``scale`` per axis) to [0, high]."""
+
+    dist: str
+    params: Mapping[str, float]
+
+    @property
+    def support(self) -> tuple[float, float]:
+        p = self.params
+        if self.dist == "fixed":
+            return (p["value"], p["value"])
+        if self.dist == "rayleigh":
+            return (0.0, p["high"])
+        return (p["low"], p["high"])
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """``[dispersion]``: a marginal for every name of CONDITION_DIMENSIONS (a dimension missing
+    from the table is fixed at the Condition default: 0, friction_scale 1)."""
+
+    marginals: Mapping[str, Marginal]
+
+    @property
+    def varied(self) -> tuple[str, ...]:
+        return tuple(n for n in CONDITION_DIMENSIONS if self.marginals[n].dist != "fixed")
+
+
 GROUND_KINDS = ("plane", "hfield")
 
 
@@ -256,6 +300,7 @@ class Config:
     source: str = field(default="<dict>", compare=False)
     condition_space: ConditionSpace | None = None
     ground: Ground = field(default_factory=Ground)
+    dispersion: Dispersion | None = None
 
     def condition(self, name: str) -> Condition:
         if name not in self.conditions:
@@ -358,6 +403,19 @@ def _ground_keys_in_use(values: Mapping[str, Any]) -> set[str]:
     return names - generated if "file" in values else names - {"file"}
 
 
+def _dispersion_keys() -> list[KeyDoc]:
+    forms = "; ".join(f'{{ dist = "{name}", {", ".join(f"{p} = ..." for p in params)} }}'
+                      for name, params in DISTRIBUTIONS.items())
+    return [
+        key_doc(_field(Condition, name), value="inline table", default=None,
+                allowed=f"support {_allowed(_field(Condition, name))}",
+                doc=f"Distribution of the touchdown's {name}: {forms}. Normal truncated to [low, high], "
+                    "Rayleigh (the magnitude of a 2-D normal of sd scale per axis) to [0, high]; sd, scale > 0, "
+                    "low < high. Left out: fixed at the condition default (0; friction_scale 1).")
+        for name in CONDITION_DIMENSIONS
+    ]
+
+
 def _design_space_keys() -> list[KeyDoc]:
     return [KeyDoc(
         name="NAME", value="[low, high]", unit="of the variable", default=None,
@@ -413,6 +471,8 @@ TABLES: tuple[TableDecl, ...] = (
               "a drop test gives pad_heights instead.", False, Condition, in_use=_condition_keys_in_use),
     TableDecl("condition_space", "The touchdown envelope that `rlv conditions` sweeps: [low, high] bounds of each "
               "condition dimension.", False, keys=_condition_space_keys),
+    TableDecl("dispersion", "How often each touchdown happens (`rlv montecarlo`, docs/robust.md): one "
+              "distribution per condition dimension, drawn by its inverse CDF.", False, keys=_dispersion_keys),
     TableDecl("design_space", "Bounds of the design variables of the DOE and the optimisation.", False,
               keys=_design_space_keys),
     TableDecl("ground", "The ground: a plane (default; sloped by each condition) or a height field. A plane takes "
@@ -661,6 +721,7 @@ def _build(tree: dict) -> Config:
     _cross_checks(sections)
     condition_space = _condition_space(tree["condition_space"]) if "condition_space" in tree else None
     ground = _ground(tree["ground"]) if "ground" in tree else Ground()
+    dispersion = _dispersion(tree["dispersion"]) if "dispersion" in tree else None
     raw = {k: v for k, v in tree.items()}
     return Config(
         conditions=conditions,
@@ -668,6 +729,7 @@ def _build(tree: dict) -> Config:
         raw=raw,
         condition_space=condition_space,
         ground=ground,
+        dispersion=dispersion,
         **sections,
     )
 
@@ -677,6 +739,47 @@ def check_within_condition(where: str, name: str, low: float, high: float) -> No
     the range a condition accepts for it."""
     for i, bound in enumerate((low, high)):
         _check(f"{where}[{i}]", bound, _field(Condition, name))
+
+
+def _marginal(name: str, spec: Any) -> Marginal:
+    where = f"dispersion.{name}"
+    if not isinstance(spec, dict):
+        raise ConfigError(f"{where}: expected an inline table like {{ dist = \"uniform\", low = 0, high = 1 }}")
+    dist = spec.get("dist")
+    if dist not in DISTRIBUTIONS:
+        raise ConfigError(f"{where}.dist: expected one of {', '.join(DISTRIBUTIONS)}, got {dist!r}")
+    wanted = DISTRIBUTIONS[dist]
+    for key in spec:
+        if key != "dist" and key not in wanted:
+            raise ConfigError(f"{where}.{key}: not a parameter of {dist} (it takes {', '.join(wanted)})")
+    for key in wanted:
+        if key not in spec:
+            raise ConfigError(f"{where}.{key}: missing ({dist} takes {', '.join(wanted)})")
+    params = {key: _number(f"{where}.{key}", spec[key]) for key in wanted}
+    for key in ("sd", "scale"):
+        if key in params and not params[key] > 0:
+            raise ConfigError(f"{where}.{key}: must be > 0, got {format_number(params[key])}")
+    if "low" in params and not params["low"] < params["high"]:
+        raise ConfigError(f"{where}: low must be < high, got [{params['low']:g}, {params['high']:g}]")
+    if dist == "rayleigh" and not params["high"] > 0:
+        raise ConfigError(f"{where}.high: must be > 0, got {format_number(params['high'])}")
+    marginal = Marginal(dist=dist, params=params)
+    check_within_condition(f"{where} support", name, *marginal.support)
+    return marginal
+
+
+def _dispersion(table: Any) -> Dispersion:
+    if not isinstance(table, dict):
+        raise ConfigError(f"dispersion: expected a table of distributions, got {table!r}")
+    for key in table:
+        if key not in CONDITION_DIMENSIONS:
+            raise ConfigError(
+                f"dispersion.{key}: not a condition dimension (known: {', '.join(CONDITION_DIMENSIONS)})")
+    return Dispersion(marginals={
+        name: _marginal(name, table[name]) if name in table
+        else Marginal("fixed", {"value": float(_field(Condition, name).default)})
+        for name in CONDITION_DIMENSIONS
+    })
 
 
 def _condition_space(table: Any) -> ConditionSpace:

@@ -80,15 +80,18 @@ def test_model_command_writes_mjcf(reference_path, tmp_path):
     assert model.nv == 10 and model.nu == 4 and model.ntendon == 4
 
 
-def test_conditions_needs_a_condition_space(reference_path):
-    result = run("conditions", reference_path, "--samples", "2")
+def test_conditions_needs_a_condition_space(reference_path, tmp_path):
+    text = reference_path.read_text()
+    start = text.index("[condition_space]")
+    without = tmp_path / "no_space.toml"
+    without.write_text(text[:start] + text[text.index("[dispersion]"):])
+    result = run("conditions", without, "--samples", "2")
     assert result.exit_code == 2 and "condition_space" in result.stderr
 
 
 def test_conditions_sweep_writes_loadable_critical_conditions(reference_path, tmp_path):
-    sweep_cfg = reference_path.with_name("reference_sweep.toml")
     target, data = tmp_path / "critical.toml", tmp_path / "sweep.json"
-    result = run("conditions", sweep_cfg, "--samples", "2", "--no-tipping", "-j", "1",
+    result = run("conditions", reference_path, "--samples", "2", "--no-tipping", "-j", "1",
                  "--set", "condition_space.duration=0.15", "--out", target, "--json", data)
     assert result.exit_code == 0, result.output
     summary = json.loads(data.read_text())

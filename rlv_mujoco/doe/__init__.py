@@ -36,7 +36,7 @@ __all__ = [
     "DesignPlan", "LhsResult", "make_plan", "maximin_lhs", "min_distance", "phi_p",
     "scale_to_bounds", "DoeStore", "DATABASE_NAME", "CSV_NAME", "run_local", "run_dask",
     "dask_client", "local_pool", "make_batches", "evaluate_batch", "default_workers", "rich_progress",
-    "main_effects", "plot_main_effects", "sensitivity", "sensitivity_ranking",
+    "main_effects", "plot_main_effects", "sensitivity", "sensitivity_ranking", "evaluate_into", "evaluator_name",
 ]
 
 
@@ -48,7 +48,7 @@ def default_conditions(cfg: Config) -> list[str]:
     return [name for name, cond in cfg.conditions.items() if not cond.is_drop]
 
 
-def _evaluator_name(evaluator) -> str:
+def evaluator_name(evaluator) -> str:
     module = getattr(evaluator, "__module__", None)
     qualname = getattr(evaluator, "__qualname__", None)
     if module is None or qualname is None or "<" in qualname:
@@ -105,7 +105,7 @@ def run_doe(
         "names": names,
         "bounds": [list(cfg.design_space[n]) for n in names],
         "conditions": conditions,
-        "evaluator": _evaluator_name(evaluator),
+        "evaluator": evaluator_name(evaluator),
     }
     with ExitStack() as stack:
         store = stack.enter_context(DoeStore(out_dir))
@@ -148,17 +148,16 @@ def run_doe(
         if progress is not None:
             progress(finished, samples)
 
-        batches = make_batches(tasks, n_workers, batch_size)
-        evaluated = 0
         if scheduler is None:
-            if batches:
+            if tasks:
                 start_pool()
-            results = run_local(evaluator, dict(cfg.raw), batches, n_workers, pool=pool)
-            finished, evaluated = _drain(results, store, conditions, progress, finished, samples)
+            evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, workers=n_workers, pool=pool,
+                                      batch_size=batch_size, progress=progress, done=finished, total=samples)
         else:
             with dask_client(scheduler, workers) as client:
-                results = run_dask(evaluator, dict(cfg.raw), batches, client)
-                finished, evaluated = _drain(results, store, conditions, progress, finished, samples)
+                evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, workers=n_workers,
+                                          client=client, batch_size=batch_size, progress=progress,
+                                          done=finished, total=samples)
 
         csv_path = store.to_csv()
         return {
@@ -179,12 +178,32 @@ def run_doe(
         }
 
 
-def _drain(results, store: DoeStore, conditions, progress, finished: int, total: int):
+def evaluate_into(
+    store: DoeStore,
+    evaluator,
+    raw_config: dict,
+    tasks: Sequence,
+    *,
+    workers: int,
+    pool=None,
+    client=None,
+    batch_size: int | None = None,
+    progress=None,
+    done: int = 0,
+    total: int = 0,
+) -> int:
+    """Evaluate ``(sample, point, conditions)`` tasks and store each sample's rows as it arrives:
+    on the Dask ``client`` if given, else on the local ``pool`` (or ``workers`` processes started
+    for the call). ``progress(done, total)`` counts on from ``done``. Returns the samples stored."""
+    batches = make_batches(tasks, workers, batch_size)
+    if client is not None:
+        results = run_dask(evaluator, raw_config, batches, client)
+    else:
+        results = run_local(evaluator, raw_config, batches, workers, pool=pool)
     evaluated = 0
-    for sample, design, rows in results:
-        store.add_sample_results(sample, design, rows)
+    for sample, point, rows in results:
+        store.add_sample_results(sample, point, rows)
         evaluated += 1
-        finished += 1
         if progress is not None:
-            progress(finished, total)
-    return finished, evaluated
+            progress(done + evaluated, total)
+    return evaluated

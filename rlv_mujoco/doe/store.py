@@ -1,11 +1,18 @@
-"""The DOE store: one SQLite file per DOE directory (``DIR/doe.sqlite``), safe to interrupt.
+"""The sample store: one SQLite file per run directory (``DIR/doe.sqlite`` for a DOE), safe to
+interrupt.
+
+:class:`SampleStore` holds a numbered list of input points and the results of evaluating each;
+:class:`DoeStore` is it for a DOE (the points are designs). The Monte Carlo of
+:mod:`rlv_mujoco.robust` uses the same store with touchdown conditions as its points, in its own
+file and with its own resume keys.
 
 Tables:
 
-- ``meta`` (key, value as JSON): config digest, plan seed, number of samples, design variable
-  names and bounds, conditions, evaluator, and the plan's spacing. A DIR is only resumed with
-  the same settings.
-- ``samples`` (sample, one column per design variable): the plan, written once.
+- ``meta`` (key, value as JSON): for a DOE, config digest, plan seed, number of samples, design
+  variable names and bounds, conditions, evaluator, and the plan's spacing. A DIR is only resumed
+  with the same settings.
+- ``samples`` (sample, one column per input variable): the plan, written once (a run that can
+  grow, like a Monte Carlo, appends rows with :meth:`SampleStore.add_samples`).
 - ``results``: one row per (sample, condition), UNIQUE, with the design values, status
   (``ok``/``failed``), error message, wall time and every response (a column per key; columns
   for new keys are added as they first appear).
@@ -60,20 +67,26 @@ def _scalar(value: Any) -> Any:
     return json.dumps(value, default=str)
 
 
-class DoeStore:
-    """The results of one DOE in ``DIR/doe.sqlite``. Use as a context manager or call close()."""
+class SampleStore:
+    """Numbered input points and their results in ``DIR/<database_name>``. Use as a context
+    manager or call close(). Subclasses name the file, what it holds and the meta keys that must
+    match for a DIR to be resumed."""
+
+    database_name = DATABASE_NAME
+    kind = "DOE"  # what a DIR holds, in messages
+    resume_keys: Mapping[str, str] = RESUME_KEYS
 
     def __init__(self, out_dir: str | Path):
         self.out_dir = Path(out_dir)
         if self.out_dir.exists() and not self.out_dir.is_dir():
             raise RlvError(f"{self.out_dir}: exists and is not a directory")
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self.path = self.out_dir / DATABASE_NAME
+        self.path = self.out_dir / self.database_name
         try:
             self.connection = sqlite3.connect(self.path, timeout=30.0)
             self.connection.execute("PRAGMA journal_mode=WAL")
         except sqlite3.DatabaseError as exc:
-            raise RlvError(f"{self.path}: not a usable DOE database ({exc})") from None
+            raise RlvError(f"{self.path}: not a usable {self.kind} database ({exc})") from None
         # WAL + NORMAL: a commit survives the process being killed (not a power cut), and
         # commits stay cheap.
         self.connection.execute("PRAGMA synchronous=NORMAL")
@@ -88,7 +101,7 @@ class DoeStore:
     def close(self) -> None:
         self.connection.close()
 
-    def __enter__(self) -> "DoeStore":
+    def __enter__(self) -> "SampleStore":
         return self
 
     def __exit__(self, *exc) -> None:
@@ -108,7 +121,7 @@ class DoeStore:
         points: np.ndarray,
         response_columns: Sequence[str] = RESPONSE_COLUMNS,
     ) -> None:
-        """Write the settings and the plan of a new DOE, all in one transaction."""
+        """Write the settings and the plan of a new run, all in one transaction."""
         names = list(names)
         points = np.asarray(points, dtype=float)
         if points.ndim != 2 or points.shape[1] != len(names):
@@ -127,7 +140,7 @@ class DoeStore:
         )
         with self.connection:
             if self.meta():
-                raise RlvError(f"{self.path}: already holds a DOE")
+                raise RlvError(f"{self.path}: already holds a {self.kind}")
             self.connection.execute(
                 f"CREATE TABLE samples (sample INTEGER PRIMARY KEY, {var_defs})"
             )
@@ -150,14 +163,14 @@ class DoeStore:
     def check_resume(self, expected: Mapping[str, Any]) -> None:
         """Raise RlvError (one line) if the stored settings differ from ``expected``."""
         stored = self.meta()
-        for key, what in RESUME_KEYS.items():
+        for key, what in self.resume_keys.items():
             if key not in expected:
                 continue
             # compare as JSON, the way they are stored (tuples become lists)
             new = json.loads(json.dumps(expected[key]))
             if stored.get(key) != new:
                 raise RlvError(
-                    f"{self.out_dir}: holds a DOE made with a different {what} "
+                    f"{self.out_dir}: holds a {self.kind} made with a different {what} "
                     f"({_short(stored.get(key))}, now {_short(new)}); "
                     "use another output directory or the same settings"
                 )
@@ -166,10 +179,32 @@ class DoeStore:
         """The design variable names and the (n, d) plan, in sample order."""
         names = self.meta().get("names")
         if names is None:
-            raise RlvError(f"{self.path}: holds no DOE plan")
+            raise RlvError(f"{self.path}: holds no {self.kind} plan")
         cols = ", ".join(_quote(n) for n in names)
         rows = self.connection.execute(f"SELECT {cols} FROM samples ORDER BY sample").fetchall()
         return list(names), np.array(rows, dtype=float).reshape(len(rows), len(names))
+
+    def sample_count(self) -> int:
+        """How many points the plan holds (0 before :meth:`initialise`)."""
+        if not self.meta():
+            return 0
+        return int(self.connection.execute("SELECT COUNT(*) FROM samples").fetchone()[0])
+
+    def add_samples(self, points: np.ndarray) -> None:
+        """Append points to the plan, numbered on from the last (one transaction)."""
+        names = self.meta().get("names")
+        if names is None:
+            raise RlvError(f"{self.path}: holds no {self.kind} plan")
+        points = np.asarray(points, dtype=float)
+        if points.ndim != 2 or points.shape[1] != len(names):
+            raise RlvError(f"plan: expected (n, {len(names)}) points, got shape {points.shape}")
+        start = self.sample_count()
+        placeholders = ", ".join("?" * (len(names) + 1))
+        with self.connection:
+            self.connection.executemany(
+                f"INSERT INTO samples VALUES ({placeholders})",
+                [(start + i, *map(float, row)) for i, row in enumerate(points)],
+            )
 
     # -- results ----------------------------------------------------------------------------
 
@@ -259,6 +294,10 @@ class DoeStore:
                                  for v in row])
         tmp.replace(path)  # never a half-written CSV under the real name
         return path
+
+
+class DoeStore(SampleStore):
+    """The results of one DOE in ``DIR/doe.sqlite`` (the points are designs)."""
 
 
 def _short(value: Any) -> str:

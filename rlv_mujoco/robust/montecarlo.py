@@ -1,0 +1,377 @@
+"""The real-landing Monte Carlo of one design over the touchdown dispersion (docs/robust.md).
+
+    from rlv_mujoco.robust import run_montecarlo, planned_looks
+    result = run_montecarlo(cfg, 2000, out_dir="runs/mc", workers=2)            # every landing
+    result = run_montecarlo(cfg, 2000, out_dir="runs/mc", looks=planned_looks(2000))  # stops early
+    result.p_fail, result.p_fail_upper, result.meets_target, result.modes, result.worst
+
+Landings are drawn by :mod:`rlv_mujoco.robust.dispersion` (prefix-stable: landing i of a seed
+is the same whatever N), each landed for real (:func:`rlv_mujoco.conditions.run_one`) and
+judged by :mod:`rlv_mujoco.robust.verdict`. They are stored as they finish in
+``DIR/montecarlo.sqlite``, the DOE's store (:class:`rlv_mujoco.doe.store.SampleStore`) with the
+landing conditions as its points: an interrupted run (Ctrl-C, SIGKILL) loses at most the landings
+in flight, a rerun resumes, a rerun with a larger N extends the same Monte Carlo, and a DIR made
+with another config, design, dispersion or seed is refused. The work runs on the DOE's runners:
+local worker processes or Dask.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+from scipy.stats import spearmanr
+
+from ..conditions import OPTIONAL_RUN_KEYS, RUN_KEYS, conditions_to_toml, run_one
+from ..config import CONDITION_DIMENSIONS, Config, apply_design, design_vector
+from ..doe import evaluate_into, evaluator_name
+from ..doe.evaluate import evaluate_sample, flatten_response
+from ..doe.runners import dask_client, local_pool
+from ..doe.store import SampleStore
+from ..errors import ConfigError, GeometryError, RlvError
+from ..parallel import check_workers
+from .dispersion import DEFAULT_DURATION, sample_points
+from .stats import (CONFIDENCE, Look, check_looks, clopper_pearson, decide, samples_for_no_failure,
+                    upper_bound)
+from .verdict import FAILURE_MODES, REQUIREMENTS, failure_modes
+
+DATABASE_NAME = "montecarlo.sqlite"
+WORST_NAME = "worst_conditions.toml"
+LABEL = "dispersed"  # the condition column of every stored landing
+POINT_NAMES = CONDITION_DIMENSIONS + ("duration",)
+SAMPLER = "pcg64 rows of 8 uniforms, inverse CDF of each truncated marginal"
+Progress = Callable[[int, int], None]
+
+
+class MonteCarloStore(SampleStore):
+    """A Monte Carlo in ``DIR/montecarlo.sqlite``: the landing conditions and their results."""
+
+    database_name = DATABASE_NAME
+    kind = "Monte Carlo"
+    resume_keys = {"design": "design", "dispersion": "dispersion", "seed": "seed",
+                   "duration": "landing duration", "sampler": "sampler", "evaluator": "evaluator",
+                   "config_digest": "config"}
+
+
+# --- one landing ----------------------------------------------------------------------------
+
+
+def evaluate_landing(raw_config: dict, point: dict, conditions: list[str]) -> list[dict]:
+    """Land ``raw_config`` in the condition ``point`` (the eight dimensions and duration): one
+    store row, labelled ``conditions[0]``; a run that raised is a failed row with its reason."""
+    start = time.perf_counter()
+    record = run_one(raw_config, {**point, "name": "mc", "source": "dispersion"})
+    responses = {k: record[k] for k in RUN_KEYS + OPTIONAL_RUN_KEYS if k in record}
+    responses["legs"] = record.get("legs") or []
+    error = record.get("error")
+    return [{"condition": conditions[0], "status": "ok" if error is None else "failed",
+             "error": None if error is None else " ".join(str(error).split()),
+             "wall_time": time.perf_counter() - start, **flatten_response(responses)}]
+
+
+evaluate_landing.prepare = evaluate_sample.prepare  # the same imports and native laws
+
+
+# --- the design under test -------------------------------------------------------------------
+
+
+def load_design(path: str | Path, cfg: Config) -> dict[str, float]:
+    """Design variables from a JSON file: an object of them, an object with a "design" key holding
+    them (a verification record of `rlv optimize`), or a verification file (its "chosen" record
+    among "tried"). Every variable of ``cfg``'s [design_space] must be given, and no other."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such design file")
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: not a JSON design file ({exc})") from None
+    if isinstance(data, dict) and "tried" in data and "chosen" in data:
+        chosen = next((t for t in data["tried"] if isinstance(t, dict) and t.get("index") == data["chosen"]), None)
+        if chosen is None:
+            raise ConfigError(f"{path}: a verification file with no chosen design (chosen = {data['chosen']!r})")
+        data = chosen
+    if isinstance(data, dict) and isinstance(data.get("design"), dict):
+        data = data["design"]
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a JSON object of design variables")
+    names = list(cfg.design_space)
+    for name in names:
+        if name not in data:
+            raise ConfigError(f"{path}: design variable {name} missing ([design_space]: {', '.join(names)})")
+    for name in data:
+        if name not in cfg.design_space:
+            raise ConfigError(f"{path}: {name} is not a variable of [design_space] ({', '.join(names)})")
+    design = {}
+    for name in names:
+        value = data[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path}: design variable {name} must be a number, got {value!r}")
+        design[name] = float(value)
+    return design
+
+
+def design_config(cfg: Config, design_file: str | Path | None) -> Config:
+    """``cfg`` with the design of ``design_file`` applied (``cfg`` itself without one)."""
+    return cfg if design_file is None else apply_design(cfg, load_design(design_file, cfg))
+
+
+# --- the result ------------------------------------------------------------------------------
+
+
+@dataclass
+class MonteCarloResult:
+    """A Monte Carlo's statistics, verdict, failure modes and worst landings.
+
+    ``p_fail_low``/``p_fail_high``: the two-sided Clopper-Pearson 95 % interval; ``p_fail_upper``:
+    the one-sided 95 % upper bound, all on the ``samples`` landings used. ``verdict`` is the
+    stopping rule's at its last look ("meets", "fails", "undecided"); ``meets_target`` is
+    verdict == "meets" (with one look: p_fail_upper <= target, docs/robust.md). ``worst``:
+    ``{"worst_stroke": condition table, ...}`` (the [conditions.*] blocks of :meth:`worst_toml`);
+    ``worst_runs``: the same landings with their values and margins."""
+
+    samples: int
+    planned: int
+    failures: int
+    p_fail: float
+    p_fail_low: float
+    p_fail_high: float
+    p_fail_upper: float
+    target: float
+    meets_target: bool
+    verdict: str
+    modes: dict[str, int]
+    worst: dict[str, dict]
+    worst_runs: dict[str, dict]
+    seed: int
+    looks: list[Look]
+    design: dict[str, float]
+    influence: dict[str, dict[str, float | None]]
+    untrusted: list[dict]
+    samples_for_no_failure: int
+    confidence: float = CONFIDENCE
+    out_dir: str | None = None
+    evaluated: int = 0
+    wall_time: float = 0.0
+    records: list[dict] = field(default_factory=list, repr=False)
+
+    def to_dict(self, records: bool = False) -> dict:
+        out = {k: getattr(self, k) for k in (
+            "samples", "failures", "p_fail", "p_fail_low", "p_fail_high", "p_fail_upper", "target",
+            "meets_target", "modes", "worst", "seed", "verdict", "planned", "worst_runs", "design",
+            "influence", "untrusted", "samples_for_no_failure", "confidence", "out_dir", "evaluated",
+            "wall_time")}
+        out["looks"] = [look.to_dict() for look in self.looks]
+        out["stopped_early"] = self.samples < self.planned
+        if records:
+            out["records"] = self.records
+        return out
+
+    def worst_toml(self) -> str:
+        return conditions_to_toml(self.worst, header=(
+            f"The worst landings of a Monte Carlo of {self.samples} landings (seed {self.seed}),\n"
+            "one per requirement: the landing with the least margin (docs/robust.md)."))
+
+
+def summarise(cfg: Config, records: Sequence[Mapping[str, Any]], *, target: float, seed: int,
+              looks: Sequence[Look], planned: int, confidence: float = CONFIDENCE) -> MonteCarloResult:
+    """The statistics of stored landing rows (one per sample, in sample order)."""
+    req = cfg.requirements
+    verdicts = [failure_modes(r, req) for r in records]
+    n, k = len(records), sum(1 for v in verdicts if v)
+    low, high = clopper_pearson(k, n, confidence)
+    last = looks[-1] if looks else decide(k, n, target, 1, confidence)
+    worst, worst_runs = worst_landings(cfg, records, seed)
+    return MonteCarloResult(
+        samples=n, planned=planned, failures=k, p_fail=k / n if n else float("nan"),
+        p_fail_low=low, p_fail_high=high, p_fail_upper=upper_bound(k, n, confidence), target=target,
+        meets_target=last.verdict == "meets", verdict=last.verdict,
+        modes={m: sum(1 for v in verdicts if m in v) for m in FAILURE_MODES},
+        worst=worst, worst_runs=worst_runs, seed=seed,
+        looks=list(looks), design=design_vector(cfg), influence=influence(cfg, records),
+        untrusted=[{"sample": r["sample"], "error": r.get("error") or f"outcome {r.get('outcome')}"}
+                   for r, v in zip(records, verdicts) if "untrusted" in v][:20],
+        samples_for_no_failure=samples_for_no_failure(target, confidence), confidence=confidence,
+        records=[dict(r) for r in records],
+    )
+
+
+def worst_landings(cfg: Config, records: Sequence[Mapping[str, Any]], seed: int) -> tuple[dict, dict]:
+    """Per requirement, the trusted landing with the least margin: (condition tables, details)."""
+    req = cfg.requirements
+    ok = [r for r in records if "untrusted" not in failure_modes(r, req)]
+    tables, runs = {}, {}
+    for name, requirement in REQUIREMENTS.items():
+        if not ok:
+            break
+        worst = min(ok, key=lambda r: requirement.margin(float(r[requirement.response]), req))
+        value = float(worst[requirement.response])
+        limit = requirement.limit_value(req)
+        margin = requirement.margin(value, req)
+        condition = {n: float(worst[n]) for n in POINT_NAMES}
+        tables[f"worst_{name}"] = {
+            "description": f"Monte Carlo landing {worst['sample']} (seed {seed}): {requirement.response} = "
+                           f"{value:.6g} {requirement.unit} (limit {limit:g}, {'breaks it' if margin < 0 else 'met'})",
+            **condition}
+        runs[name] = {"sample": int(worst["sample"]), "response": requirement.response, "value": value,
+                      "limit": limit, "margin": margin, "condition": condition}
+    return tables, runs
+
+
+HEADING_DIMENSIONS = ("heading_deg", "slope_heading_deg", "pitch_heading_deg")
+
+
+def feature(records: Sequence[Mapping[str, Any]], dim: str) -> np.ndarray:
+    """A condition dimension as a ranking feature: the value, or for a heading its angle from the
+    nearest leg (0 = toward a leg, 45 deg = between two), which is what four legs 90 deg apart
+    feel (a raw azimuth has no order)."""
+    x = np.array([float(r[dim]) for r in records])
+    if dim in HEADING_DIMENSIONS:
+        return np.abs((x + 45.0) % 90.0 - 45.0)
+    return x
+
+
+def influence(cfg: Config, records: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, float | None]]:
+    """Spearman rank correlation of each condition dimension (:func:`feature`) with each
+    requirement's margin over the trusted landings: ``{"stroke": {"pitch_deg": -0.61, ...}, ...}``
+    (None for a dimension that does not vary, or fewer than 3 landings)."""
+    req = cfg.requirements
+    ok = [r for r in records if "untrusted" not in failure_modes(r, req)]
+    out: dict[str, dict[str, float | None]] = {}
+    for name, requirement in REQUIREMENTS.items():
+        margin = np.array([requirement.margin(float(r[requirement.response]), req) for r in ok])
+        row: dict[str, float | None] = {}
+        for dim in CONDITION_DIMENSIONS:
+            x = feature(ok, dim) if ok else np.array([])
+            row[dim] = (float(spearmanr(x, margin).statistic)
+                        if len(ok) >= 3 and np.ptp(x) > 0 and np.ptp(margin) > 0 else None)
+        out[name] = row
+    return out
+
+
+# --- running ---------------------------------------------------------------------------------
+
+
+def _prepare_plan(store: MonteCarloStore, expected: dict, points: np.ndarray) -> None:
+    """Start a new Monte Carlo in the store, or check and extend the one it holds."""
+    if not store.meta():
+        store.initialise({**expected, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}, POINT_NAMES, points)
+        return
+    store.check_resume(expected)
+    _, stored = store.plan()
+    common = min(len(stored), len(points))
+    if not np.array_equal(stored[:common], points[:common]):
+        raise RlvError(f"{store.out_dir}: its landings are not those of seed {expected['seed']} "
+                       "(the store was changed); use another output directory")
+    if len(points) > len(stored):
+        store.add_samples(points[len(stored):])
+
+
+class _Workers:
+    """Local worker processes or a Dask client, started when first needed, closed with the stack."""
+
+    def __init__(self, stack: ExitStack, evaluator, workers: int, scheduler: Any):
+        self.stack, self.evaluator, self.workers, self.scheduler = stack, evaluator, workers, scheduler
+        self.pool = self.client = None
+
+    def run(self, store, raw: dict, tasks: list, **kwargs) -> int:
+        if not tasks:
+            return 0
+        if self.scheduler is not None and self.client is None:
+            self.client = self.stack.enter_context(dask_client(self.scheduler, self.workers))
+        if self.scheduler is None and self.pool is None and self.workers > 1:
+            self.pool = self.stack.enter_context(local_pool(self.evaluator, self.workers))
+        return evaluate_into(store, self.evaluator, raw, tasks, workers=self.workers, pool=self.pool,
+                             client=self.client, **kwargs)
+
+
+def run_montecarlo(
+    cfg: Config,
+    samples: int,
+    *,
+    out_dir: str | Path | None = None,
+    seed: int = 0,
+    workers: int = 1,
+    scheduler: Any = None,
+    target: float | None = None,
+    looks: Sequence[int] | None = None,
+    confidence: float = CONFIDENCE,
+    evaluator: Callable = evaluate_landing,
+    batch_size: int | None = None,
+    progress: Progress | None = None,
+) -> MonteCarloResult:
+    """Land ``cfg`` (its own design) ``samples`` times, drawn from ``cfg.dispersion`` with
+    ``seed``, stored in ``out_dir`` (resumed if it holds this Monte Carlo; a temporary directory
+    if None), on ``workers`` local processes or Dask (``scheduler``: "local" or an address).
+
+    ``target``: the failure probability to meet (default requirements.failure_probability_max).
+    ``looks``: the planned sample counts of sequential stopping (:func:`~.stats.planned_looks`;
+    default: one look, at ``samples``); the run stops at the first look that decides.
+    ``evaluator(raw, point, [label]) -> [row]``: the landing (default: a real one; a test can
+    inject a cheap one). ``progress(done, total)`` follows the landings.
+    """
+    start = time.perf_counter()
+    if cfg.dispersion is None:
+        raise ConfigError("dispersion: missing table (the touchdown distributions); see configs/reference.toml")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ConfigError(f"samples: must be a whole number >= 1, got {samples!r}")
+    target = cfg.requirements.failure_probability_max if target is None else float(target)
+    if not 0.0 < target < 1.0:
+        raise ConfigError(f"requirements.failure_probability_max (the target): must be in (0, 1), got {target:g}")
+    looks = check_looks(looks if looks is not None else [samples], samples)
+    check_workers(workers)
+    if evaluator is evaluate_landing:
+        from ..geometry import geometry
+
+        geo = geometry(cfg)
+        if not geo.valid:  # every landing would fail for the same reason: say it once
+            raise GeometryError(f"invalid leg topology: {geo.reason}")
+    duration = cfg.condition_space.duration if cfg.condition_space is not None else DEFAULT_DURATION
+    points = np.column_stack([sample_points(cfg.dispersion, samples, seed), np.full(samples, duration)])
+    expected = {"kind": "montecarlo", "design": design_vector(cfg), "dispersion": cfg.raw["dispersion"],
+                "seed": int(seed), "duration": duration, "sampler": SAMPLER,
+                "evaluator": evaluator_name(evaluator), "config_digest": cfg.digest(),
+                "names": list(POINT_NAMES), "conditions": [LABEL], "config": dict(cfg.raw)}
+    raw = dict(cfg.raw)
+    with ExitStack() as stack:
+        if out_dir is None:
+            out_dir = stack.enter_context(tempfile.TemporaryDirectory(prefix="rlv-montecarlo-"))
+            kept = None
+        else:
+            kept = str(out_dir)
+        store = stack.enter_context(MonteCarloStore(out_dir))
+        _prepare_plan(store, expected, points)
+        runner = _Workers(stack, evaluator, workers, scheduler)
+        done = {sample for sample, _ in store.done() if sample < samples}
+        if progress is not None:
+            progress(len(done), samples)
+        evaluated, decisions = 0, []
+        for n in looks:
+            tasks = [(i, dict(zip(POINT_NAMES, map(float, points[i]))), [LABEL])
+                     for i in range(n) if i not in done]
+            evaluated += runner.run(store, raw, tasks, batch_size=batch_size, progress=progress,
+                                    done=len(done), total=samples)
+            done |= {task[0] for task in tasks}
+            rows = [r for r in store.results() if r["sample"] < n]
+            k = sum(1 for r in rows if failure_modes(r, cfg.requirements))
+            decisions.append(decide(k, n, target, len(looks), confidence))
+            if decisions[-1].verdict != "undecided":
+                break
+    result = summarise(cfg, rows, target=target, seed=seed, looks=decisions, planned=samples,
+                       confidence=confidence)
+    result.out_dir, result.evaluated = kept, evaluated
+    result.wall_time = time.perf_counter() - start
+    return result
+
+
+def write_worst_conditions(result: MonteCarloResult, path: str | Path) -> Path:
+    """Write the worst landings as [conditions.*] blocks; returns the path."""
+    path = Path(path)
+    path.write_text(result.worst_toml())
+    return path
