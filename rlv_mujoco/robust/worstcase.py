@@ -30,6 +30,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 from scipy.optimize import differential_evolution
+from scipy.stats import qmc
 
 from ..conditions import conditions_to_toml, run_conditions
 from ..config import CONDITION_DIMENSIONS, Config, ConditionSpace, design_vector
@@ -205,10 +206,14 @@ def _search(landings: _Landings, cfg: Config, requirement, candidates: np.ndarra
     base = np.array([space.bounds[n][0] for n in CONDITION_DIMENSIONS])
     margins = np.array([_margin(r, requirement, cfg.requirements) for r in landings.land(candidates, "search")])
     order = np.argsort(margins, kind="stable")
-    init = candidates[order[:popsize]][:, varied]
-    if len(init) < 5:  # differential_evolution needs five members: fill with random points
-        bounds = np.array([space.bounds[CONDITION_DIMENSIONS[i]] for i in varied])
-        init = np.vstack([init, bounds[:, 0] + rng.random((5 - len(init), len(varied))) * np.ptp(bounds, axis=1)])
+    # Half the first population is the best candidates, half a Latin hypercube over the box: the
+    # corners alone share their coordinates, and the differences that make DE's trial points
+    # would then only move between corners.
+    seeded = candidates[order[: popsize - popsize // 2]][:, varied]
+    bounds = np.array([space.bounds[CONDITION_DIMENSIONS[i]] for i in varied])
+    spread = qmc.scale(qmc.LatinHypercube(d=len(varied), rng=rng).random(popsize - len(seeded)),
+                       bounds[:, 0], bounds[:, 1])
+    init = np.vstack([seeded, spread])
     asked = len(candidates)
 
     def objective(x: np.ndarray) -> np.ndarray:  # x: (n_varied, S), as `vectorized` passes it

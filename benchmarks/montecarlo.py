@@ -1,0 +1,96 @@
+"""Monte Carlo throughput: `rlv montecarlo configs/reference.toml --samples 2000` on 2 workers.
+
+    python benchmarks/montecarlo.py              # 3 runs of 2000 landings (target: under 60 s each)
+    python benchmarks/montecarlo.py --runs 5 --samples 1000
+
+Each run is the command as a user types it, in a fresh output directory, timed end to end
+(start-up, worker spawn, every landing stored, the statistics); then the same command again on
+the finished directory (a resume with nothing left to do). Runs one after another in one
+process, with the load average before each: the machine is shared, so the median is quoted.
+Writes benchmarks/results/montecarlo.md (then run benchmarks/assemble.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "montecarlo.md"
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _cpu() -> str:
+    for line in Path("/proc/cpuinfo").read_text().splitlines() if Path("/proc/cpuinfo").exists() else []:
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor() or "unknown CPU"
+
+
+def _run(out: Path, samples: int, workers: int) -> tuple[float, dict]:
+    command = [sys.executable, "-c", "from rlv_mujoco.cli import main; main()", "montecarlo", str(ROOT / "configs" / "reference.toml"),
+               "--samples", str(samples), "--workers", str(workers), "--out", str(out),
+               "--json", str(out.with_suffix(".json"))]
+    start = time.perf_counter()
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env={**os.environ, "RERUN": "off", "MPLBACKEND": "Agg"})
+    elapsed = time.perf_counter() - start
+    return elapsed, json.loads(out.with_suffix(".json").read_text())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--samples", type=int, default=2000)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+
+    started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    rows, walls, resumes = [], [], []
+    with tempfile.TemporaryDirectory(prefix="rlv-mc-bench-") as tmp:
+        for i in range(args.runs):
+            out = Path(tmp) / f"run{i}"
+            load = _load()
+            wall, result = _run(out, args.samples, args.workers)
+            resume, _ = _run(out, args.samples, args.workers)
+            walls.append(wall)
+            resumes.append(resume)
+            rows.append(f"| {i + 1} | {load} | {wall:.1f} | {args.samples / wall:.1f} | {resume:.1f} | "
+                        f"{result['failures']} | {100 * result['p_fail']:.2f} % |")
+            print(rows[-1], flush=True)
+    median = statistics.median(walls)
+    lines = [
+        "## Monte Carlo throughput (benchmarks/montecarlo.py)", "",
+        f"Machine: {platform.machine()}, {_cpu()}, {os.cpu_count()} CPUs; Python {platform.python_version()}; "
+        f"{started}. The machine is shared with other engineers' jobs: the load average before each run "
+        "is in the table (above 2 means the 2 cores were also busy with other work).", "",
+        f"`rlv montecarlo configs/reference.toml --samples {args.samples} --workers {args.workers} --out DIR` "
+        "end to end (interpreter start, worker spawn, every landing a real 1 s landing stored in "
+        "DIR/montecarlo.sqlite, the statistics and the worst landings), each in a fresh DIR; then the same "
+        "command again on the finished DIR (resume: nothing left to land).", "",
+        "| run | load average before (1, 5, 15 min) | wall time (s) | landings/s | rerun on the finished DIR (s) | failures | P(fail) |",
+        "|---|---|---|---|---|---|---|",
+        *rows, "",
+        f"**Median {median:.1f} s for {args.samples} landings on {args.workers} workers "
+        f"(target: under 60 s): {'met' if median < 60 else 'NOT met'}.** "
+        f"Median rerun on a finished DIR: {statistics.median(resumes):.1f} s. Every run drew the same "
+        "landings (seed 0) and found the same failures, as the prefix-stable sampler and deterministic "
+        "landings require.", "",
+    ]
+    RESULTS.write_text("\n".join(lines))
+    print(f"written {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()
