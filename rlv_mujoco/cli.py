@@ -716,7 +716,7 @@ def montecarlo(
     console = _console(json_)
     looks = planned_looks(samples) if sequential else None
     with _progress_bar("landings", console) as update:
-        result = run_montecarlo(cfg, samples, out_dir=out_dir, seed=seed, workers=_workers(workers) if scheduler is None else (workers or 2),
+        result = run_montecarlo(cfg, samples, out_dir=out_dir, seed=seed, workers=_workers(workers),
                                 scheduler=scheduler, looks=looks, progress=update)
     _montecarlo_tables(console, result, cfg.requirements)
     worst_path = worst_toml if worst_toml is not None else (out_dir / WORST_NAME if out_dir is not None else None)

@@ -350,6 +350,16 @@ def test_store_resumes_extends_and_refuses(reference_cfg, tmp_path):
             run_montecarlo(kwargs["cfg"], 30, out_dir=tmp_path, seed=kwargs["seed"], evaluator=toy_landing)
 
 
+def test_dask_gives_the_same_landings_as_the_local_runner(reference_cfg, tmp_path):
+    pytest.importorskip("distributed")
+    local = run_montecarlo(reference_cfg, 12, out_dir=tmp_path / "local", seed=4, evaluator=toy_landing)
+    dask = run_montecarlo(reference_cfg, 12, out_dir=tmp_path / "dask", seed=4, evaluator=toy_landing,
+                          scheduler="local", workers=2)
+    assert dask.evaluated == 12
+    strip = lambda records: [{k: v for k, v in r.items() if k != "wall_time"} for r in records]  # noqa: E731
+    assert strip(dask.records) == strip(local.records)
+
+
 def test_real_landings_are_the_same_for_the_same_seed(reference_cfg, tmp_path):
     cfg = with_overrides(reference_cfg, {"condition_space.duration": 0.3})
     a = run_montecarlo(cfg, 3, out_dir=tmp_path / "a", seed=1)

@@ -80,7 +80,7 @@ class WorstCaseResult:
     def conditions(self, prefix: str = "worstcase_") -> dict[str, dict]:
         return {f"{prefix}{name}": {
             "description": f"worst case ({case.found_by}): {case.response} = {case.value:.6g} "
-                           f"(limit {case.limit:g}, margin {case.margin:+.4g})",
+                           f"{REQUIREMENTS[name].unit} (limit {case.limit:g}, margin {case.margin:+.4g})",
             **case.condition} for name, case in self.cases.items()}
 
     def to_toml(self) -> str:
