@@ -16,6 +16,7 @@ import argparse
 import json
 import os
 import platform
+import sqlite3
 import statistics
 import subprocess
 import sys
@@ -38,6 +39,13 @@ def _cpu() -> str:
     return platform.processor() or "unknown CPU"
 
 
+def _landing_seconds(out: Path) -> tuple[float, float]:
+    """Sums over the stored landings of their wall and CPU seconds (in the workers)."""
+    with sqlite3.connect(out / "montecarlo.sqlite") as conn:
+        wall, cpu = conn.execute("SELECT SUM(wall_time), SUM(cpu_time) FROM results").fetchone()
+    return float(wall), float(cpu)
+
+
 def _run(out: Path, samples: int, workers: int) -> tuple[float, dict]:
     command = [sys.executable, "-c", "from rlv_mujoco.cli import main; main()", "montecarlo", str(ROOT / "configs" / "reference.toml"),
                "--samples", str(samples), "--workers", str(workers), "--out", str(out),
@@ -57,17 +65,20 @@ def main() -> None:
     args = parser.parse_args()
 
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    rows, walls, resumes = [], [], []
+    rows, walls, resumes, cpus = [], [], [], []
     with tempfile.TemporaryDirectory(prefix="rlv-mc-bench-") as tmp:
         for i in range(args.runs):
             out = Path(tmp) / f"run{i}"
             load = _load()
             wall, result = _run(out, args.samples, args.workers)
+            landing_wall, landing_cpu = _landing_seconds(out)
             resume, _ = _run(out, args.samples, args.workers)
             walls.append(wall)
             resumes.append(resume)
-            rows.append(f"| {i + 1} | {load} | {wall:.1f} | {args.samples / wall:.1f} | {resume:.1f} | "
-                        f"{result['failures']} | {100 * result['p_fail']:.2f} % |")
+            cpus.append(landing_cpu)
+            rows.append(f"| {i + 1} | {load} | {wall:.1f} | {args.samples / wall:.1f} | "
+                        f"{1e3 * landing_wall / args.samples:.1f} | {1e3 * landing_cpu / args.samples:.1f} | "
+                        f"{resume:.1f} | {result['failures']} | {100 * result['p_fail']:.2f} % |")
             print(rows[-1], flush=True)
     median = statistics.median(walls)
     lines = [
@@ -79,11 +90,14 @@ def main() -> None:
         "end to end (interpreter start, worker spawn, every landing a real 1 s landing stored in "
         "DIR/montecarlo.sqlite, the statistics and the worst landings), each in a fresh DIR; then the same "
         "command again on the finished DIR (resume: nothing left to land).", "",
-        "| run | load average before (1, 5, 15 min) | wall time (s) | landings/s | rerun on the finished DIR (s) | failures | P(fail) |",
-        "|---|---|---|---|---|---|---|",
+        "| run | load average before (1, 5, 15 min) | wall time (s) | landings/s | wall per landing in a worker (ms) | CPU per landing (ms) | rerun on the finished DIR (s) | failures | P(fail) |",
+        "|---|---|---|---|---|---|---|---|---|",
         *rows, "",
         f"**Median {median:.1f} s for {args.samples} landings on {args.workers} workers "
         f"(target: under 60 s): {'met' if median < 60 else 'NOT met'}.** "
+        f"The landings' own CPU time (median {statistics.median(cpus):.1f} s in all, "
+        f"{statistics.median(cpus) / args.workers:.1f} s per worker) is what {args.workers} idle cores would "
+        "spend on them; a wall time per landing well above its CPU time is the other jobs' share of the cores. "
         f"Median rerun on a finished DIR: {statistics.median(resumes):.1f} s. Every run drew the same "
         "landings (seed 0) and found the same failures, as the prefix-stable sampler and deterministic "
         "landings require.", "",

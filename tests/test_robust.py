@@ -531,6 +531,7 @@ def test_montecarlo_cli_json_plot_and_worst_toml(reference_path, tmp_path):
     assert summary["samples"] == 6 and summary["seed"] == 0 and summary["target"] == 0.0027
     assert sum(summary["modes"].values()) >= summary["failures"]
     assert figure.stat().st_size > 10_000
+    assert len((out / "montecarlo.csv").read_text().splitlines()) == 1 + 6  # header and every landing
     import tomllib
 
     blocks = tomllib.loads((out / "worst_conditions.toml").read_text())["conditions"]

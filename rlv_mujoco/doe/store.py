@@ -73,6 +73,7 @@ class SampleStore:
     match for a DIR to be resumed."""
 
     database_name = DATABASE_NAME
+    csv_name = CSV_NAME
     kind = "DOE"  # what a DIR holds, in messages
     resume_keys: Mapping[str, str] = RESUME_KEYS
 
@@ -279,8 +280,8 @@ class SampleStore:
         return out
 
     def to_csv(self, path: str | Path | None = None) -> Path:
-        """Write every result row to a CSV file (default ``DIR/doe.csv``) and return its path."""
-        path = Path(path) if path is not None else self.out_dir / CSV_NAME
+        """Write every result row to a CSV file (default ``DIR/doe.csv`` for a DOE) and return its path."""
+        path = Path(path) if path is not None else self.out_dir / self.csv_name
         columns = self.columns()
         cursor = self.connection.execute(
             f"SELECT {', '.join(map(_quote, columns))} FROM results ORDER BY sample, condition"

@@ -53,6 +53,7 @@ class MonteCarloStore(SampleStore):
     """A Monte Carlo in ``DIR/montecarlo.sqlite``: the landing conditions and their results."""
 
     database_name = DATABASE_NAME
+    csv_name = "montecarlo.csv"
     kind = "Monte Carlo"
     resume_keys = {"design": "design", "dispersion": "dispersion", "seed": "seed",
                    "duration": "landing duration", "sampler": "sampler", "evaluator": "evaluator",
@@ -65,14 +66,16 @@ class MonteCarloStore(SampleStore):
 def evaluate_landing(raw_config: dict, point: dict, conditions: list[str]) -> list[dict]:
     """Land ``raw_config`` in the condition ``point`` (the eight dimensions and duration): one
     store row, labelled ``conditions[0]``; a run that raised is a failed row with its reason."""
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     record = run_one(raw_config, {**point, "name": "mc", "source": "dispersion"})
     responses = {k: record[k] for k in RUN_KEYS + OPTIONAL_RUN_KEYS if k in record}
     responses["legs"] = record.get("legs") or []
     error = record.get("error")
     return [{"condition": conditions[0], "status": "ok" if error is None else "failed",
              "error": None if error is None else " ".join(str(error).split()),
-             "wall_time": time.perf_counter() - start, **flatten_response(responses)}]
+             "wall_time": time.perf_counter() - start,
+             # CPU seconds of the worker for the landing: beside wall_time, shows CPU contention
+             "cpu_time": time.process_time() - cpu_start, **flatten_response(responses)}]
 
 
 evaluate_landing.prepare = evaluate_sample.prepare  # the same imports and native laws
@@ -291,6 +294,25 @@ class _Workers:
                              client=self.client, **kwargs)
 
 
+def _check_arguments(cfg: Config, samples, target, looks, workers, evaluator) -> tuple[float, list[int]]:
+    """The target and the looks of a Monte Carlo, or a one-line error naming what is wrong."""
+    if cfg.dispersion is None:
+        raise ConfigError("dispersion: missing table (the touchdown distributions); see configs/reference.toml")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ConfigError(f"samples: must be a whole number >= 1, got {samples!r}")
+    target = cfg.requirements.failure_probability_max if target is None else float(target)
+    if not 0.0 < target < 1.0:
+        raise ConfigError(f"requirements.failure_probability_max (the target): must be in (0, 1), got {target:g}")
+    check_workers(workers)
+    if evaluator is evaluate_landing:
+        from ..geometry import geometry
+
+        geo = geometry(cfg)
+        if not geo.valid:  # every landing would fail for the same reason: say it once
+            raise GeometryError(f"invalid leg topology: {geo.reason}")
+    return target, check_looks(looks if looks is not None else [samples], samples)
+
+
 def run_montecarlo(
     cfg: Config,
     samples: int,
@@ -317,21 +339,7 @@ def run_montecarlo(
     inject a cheap one). ``progress(done, total)`` follows the landings.
     """
     start = time.perf_counter()
-    if cfg.dispersion is None:
-        raise ConfigError("dispersion: missing table (the touchdown distributions); see configs/reference.toml")
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise ConfigError(f"samples: must be a whole number >= 1, got {samples!r}")
-    target = cfg.requirements.failure_probability_max if target is None else float(target)
-    if not 0.0 < target < 1.0:
-        raise ConfigError(f"requirements.failure_probability_max (the target): must be in (0, 1), got {target:g}")
-    looks = check_looks(looks if looks is not None else [samples], samples)
-    check_workers(workers)
-    if evaluator is evaluate_landing:
-        from ..geometry import geometry
-
-        geo = geometry(cfg)
-        if not geo.valid:  # every landing would fail for the same reason: say it once
-            raise GeometryError(f"invalid leg topology: {geo.reason}")
+    target, looks = _check_arguments(cfg, samples, target, looks, workers, evaluator)
     duration = cfg.condition_space.duration if cfg.condition_space is not None else DEFAULT_DURATION
     points = np.column_stack([sample_points(cfg.dispersion, samples, seed), np.full(samples, duration)])
     expected = {"kind": "montecarlo", "design": design_vector(cfg), "dispersion": cfg.raw["dispersion"],
@@ -363,6 +371,8 @@ def run_montecarlo(
             decisions.append(decide(k, n, target, len(looks), confidence))
             if decisions[-1].verdict != "undecided":
                 break
+        if kept is not None:
+            store.to_csv()  # DIR/montecarlo.csv: every landing, for a spreadsheet
     result = summarise(cfg, rows, target=target, seed=seed, looks=decisions, planned=samples,
                        confidence=confidence)
     result.out_dir, result.evaluated = kept, evaluated
