@@ -453,14 +453,14 @@ def test_box_corners_and_folding(reference_cfg):
 
 def test_folding_is_a_symmetry_of_the_landing(reference_cfg):
     """A landing and its folded twin (turned by 270 deg and mirrored) give the same responses."""
-    from rlv_mujoco.conditions import run_conditions
-    from rlv_mujoco.robust import as_conditions
+    from rlv_mujoco.robust import land_conditions
 
     cfg = with_overrides(reference_cfg, {"condition_space.duration": 0.3})
     x = np.array([3.2, 0.8, 300.0 + 20.0, 1.5, 100.0, 2.5, 200.0, 0.7])
     twin = fold_into_space(x, cfg.condition_space, True, True)
     assert twin[2] == pytest.approx(40.0)
-    a, b = run_conditions(cfg, as_conditions(np.vstack([x, twin]), 0.3))
+    a, b = land_conditions(cfg, np.vstack([x, twin]))
+    assert a["duration"] == 0.3 and a["modes"] == b["modes"]
     for key in ("s_max", "c_min", "a_max", "f_max", "tilt_max_deg"):
         assert b[key] == pytest.approx(a[key], rel=1e-5), key
     assert sorted(leg["s_max"] for leg in b["legs"]) == pytest.approx(sorted(leg["s_max"] for leg in a["legs"]), rel=1e-5)

@@ -28,7 +28,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from scipy.stats import spearmanr
 
-from ..conditions import OPTIONAL_RUN_KEYS, RUN_KEYS, conditions_to_toml, run_one
+from ..conditions import OPTIONAL_RUN_KEYS, RUN_KEYS, conditions_to_toml, run_conditions, run_one
 from ..config import CONDITION_DIMENSIONS, Config, apply_design, design_vector
 from ..doe import evaluate_into, evaluator_name
 from ..doe.evaluate import evaluate_sample, flatten_response
@@ -36,7 +36,7 @@ from ..doe.runners import dask_client, local_pool
 from ..doe.store import SampleStore
 from ..errors import ConfigError, GeometryError, RlvError
 from ..parallel import check_workers
-from .dispersion import DEFAULT_DURATION, sample_points
+from .dispersion import DEFAULT_DURATION, as_conditions, sample_points
 from .stats import (CONFIDENCE, Look, check_looks, clopper_pearson, decide, samples_for_no_failure,
                     upper_bound)
 from .verdict import FAILURE_MODES, REQUIREMENTS, failure_modes
@@ -123,6 +123,22 @@ def load_design(path: str | Path, cfg: Config) -> dict[str, float]:
 def design_config(cfg: Config, design_file: str | Path | None) -> Config:
     """``cfg`` with the design of ``design_file`` applied (``cfg`` itself without one)."""
     return cfg if design_file is None else apply_design(cfg, load_design(design_file, cfg))
+
+
+def land_conditions(cfg: Config, conditions: Sequence[Mapping[str, Any]] | np.ndarray, *,
+                    design: Mapping[str, float] | None = None, workers: int = 1, pool=None,
+                    progress: Progress | None = None) -> list[dict]:
+    """Real landings of one design (``cfg``, with ``design`` applied if given) in a batch of
+    conditions: condition dicts, or an (n, 8) array in CONDITION_DIMENSIONS order (e.g. from
+    :func:`~.dispersion.to_physical`; duration from [condition_space], else 1 s). Returns
+    :func:`rlv_mujoco.conditions.run_conditions` records, each with its failure ``modes``."""
+    if design is not None:
+        cfg = apply_design(cfg, design)
+    if isinstance(conditions, np.ndarray):
+        duration = cfg.condition_space.duration if cfg.condition_space is not None else DEFAULT_DURATION
+        conditions = as_conditions(conditions, duration)
+    records = run_conditions(cfg, conditions, workers=workers, pool=pool, progress=progress)
+    return [{**r, "modes": list(failure_modes(r, cfg.requirements))} for r in records]
 
 
 # --- the result ------------------------------------------------------------------------------
