@@ -509,6 +509,17 @@ def test_montecarlo_bad_input_is_one_line_exit_2(reference_path, override, needl
     assert "Traceback" not in result.output
 
 
+def test_commands_need_their_tables(reference_path, tmp_path):
+    text = reference_path.read_text()
+    no_dispersion, no_space = tmp_path / "no_dispersion.toml", tmp_path / "no_space.toml"
+    no_dispersion.write_text(text[: text.index("[dispersion]")])
+    no_space.write_text(text[: text.index("[condition_space]")] + text[text.index("[dispersion]"):])
+    for args, needle in ((("montecarlo", no_dispersion), "dispersion: missing table"),
+                         (("worstcase", no_space), "condition_space: missing table")):
+        result = run(*args)
+        assert result.exit_code == 2 and needle in result.stderr, result.output
+
+
 def test_montecarlo_design_file_errors(reference_path, tmp_path):
     design = {"a_x": 1.2, "a_y": 1.5, "b_y": 0.4, "c_x": 3.9, "c_y": -1.0, "p0": 4.0e6}
     missing, extra = tmp_path / "missing.json", tmp_path / "extra.json"

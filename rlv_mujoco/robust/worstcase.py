@@ -190,9 +190,10 @@ class _Landings:
 
 
 def _margin(record: Mapping[str, Any], requirement, requirements) -> float:
-    """The requirement's margin of a landing record; +inf for a run that raised (never worst)."""
+    """The requirement's margin of a landing record; +inf for a run that raised or gave no
+    finite value (never the worst)."""
     value = record.get(requirement.response)
-    if record.get("error") is not None or value is None:
+    if record.get("error") is not None or value is None or not math.isfinite(float(value)):
         return math.inf
     return requirement.margin(float(value), requirements)
 
