@@ -48,12 +48,15 @@ def default_conditions(cfg: Config) -> list[str]:
     return [name for name, cond in cfg.conditions.items() if not cond.is_drop]
 
 
-def evaluator_name(evaluator) -> str:
+def _evaluator_name(evaluator) -> str:
     module = getattr(evaluator, "__module__", None)
     qualname = getattr(evaluator, "__qualname__", None)
     if module is None or qualname is None or "<" in qualname:
         raise RlvError(f"evaluator: must be a top-level function (picklable), got {evaluator!r}")
     return f"{module}.{qualname}"
+
+
+evaluator_name = _evaluator_name  # public: the Monte Carlo's store names its evaluator the same way
 
 
 def run_doe(
@@ -105,7 +108,7 @@ def run_doe(
         "names": names,
         "bounds": [list(cfg.design_space[n]) for n in names],
         "conditions": conditions,
-        "evaluator": evaluator_name(evaluator),
+        "evaluator": _evaluator_name(evaluator),
     }
     with ExitStack() as stack:
         store = stack.enter_context(DoeStore(out_dir))
