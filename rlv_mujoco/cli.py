@@ -657,7 +657,7 @@ def _percent(p: float) -> str:
     return f"{100 * p:.3g} %"
 
 
-def _montecarlo_tables(console: Console, result, requirements) -> None:
+def _montecarlo_tables(console: Console, result) -> None:
     from .robust.verdict import FAILURE_MODES
 
     looks = ", ".join(f"{look.samples}: {look.verdict}" for look in result.looks)
@@ -685,7 +685,7 @@ def _montecarlo_tables(console: Console, result, requirements) -> None:
                       _where(run["condition"]))
     console.print(worst)
     for item in result.untrusted[:5]:
-        console.print(f"untrusted landing {item['sample']}: {item['error']}")
+        console.print(f"untrusted landing {item['sample']}: {escape(item['error'])}")
 
 
 @command()
@@ -718,7 +718,7 @@ def montecarlo(
     with _progress_bar("landings", console) as update:
         result = run_montecarlo(cfg, samples, out_dir=out_dir, seed=seed, workers=_workers(workers),
                                 scheduler=scheduler, looks=looks, progress=update)
-    _montecarlo_tables(console, result, cfg.requirements)
+    _montecarlo_tables(console, result)
     worst_path = worst_toml if worst_toml is not None else (out_dir / WORST_NAME if out_dir is not None else None)
     if worst_path is not None:
         write_worst_conditions(result, worst_path)
@@ -768,9 +768,9 @@ def worstcase(
                       f"{case.margin:+.3g}" + (" FAILS" if case.fails else ""), case.found_by, _where(case.condition))
     console.print(table)
     for note in result.notes:
-        console.print(f"note: {note}")
+        console.print(f"note: {escape(note)}")
     for item in result.untrusted[:5]:
-        console.print(f"untrusted landing at {_where(item['condition'])}: {item['error']}")
+        console.print(f"untrusted landing at {_where(item['condition'])}: {escape(item['error'])}")
     if out_toml is not None:
         out_toml.write_text(result.to_toml())
         console.print(f"worst cases written to {out_toml} as conditions tables")
