@@ -81,6 +81,9 @@ def main() -> None:
                         f"{resume:.1f} | {result['failures']} | {100 * result['p_fail']:.2f} % |")
             print(rows[-1], flush=True)
     median = statistics.median(walls)
+    # what idle cores would take: the landings' CPU shared by the workers, plus the fixed cost
+    # (interpreter, spawn, statistics) that a rerun on a finished DIR shows
+    idle = statistics.median(cpus) / args.workers + statistics.median(resumes)
     lines = [
         "## Monte Carlo throughput (benchmarks/montecarlo.py)", "",
         f"Machine: {platform.machine()}, {_cpu()}, {os.cpu_count()} CPUs; Python {platform.python_version()}; "
@@ -98,7 +101,9 @@ def main() -> None:
         f"The landings' own CPU time (median {statistics.median(cpus):.1f} s in all, "
         f"{statistics.median(cpus) / args.workers:.1f} s per worker) is what {args.workers} idle cores would "
         "spend on them; a wall time per landing well above its CPU time is the other jobs' share of the cores. "
-        f"Median rerun on a finished DIR: {statistics.median(resumes):.1f} s. Every run drew the same "
+        f"Median rerun on a finished DIR: {statistics.median(resumes):.1f} s. So on {args.workers} idle cores "
+        f"the run would take about {idle:.0f} s (an estimate from CPU time, not a measured wall time: "
+        f"{'under' if idle < 60 else 'over'} the 60 s target). Every run drew the same "
         "landings (seed 0) and found the same failures, as the prefix-stable sampler and deterministic "
         "landings require.", "",
     ]
