@@ -1,6 +1,9 @@
 """The ``rlv`` command: a thin typer layer. Parse, call the library, print.
 
 Every user error (an RlvError) ends the command with one line on stderr and exit status 2.
+Every output path a command takes is checked before its work (:func:`command`'s ``outputs``),
+so that a long run never ends on "cannot write". Text is printed as written: the consoles
+interpret no rich markup, so a key or a path like ``time [s]`` or ``[/x]`` comes out whole.
 """
 
 from __future__ import annotations
@@ -8,16 +11,18 @@ from __future__ import annotations
 import functools
 import json
 import math
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Annotated, Callable, Optional
 
 import typer
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
-from .errors import RlvError, writable_file
+from .errors import RlvError, output_file, whole_number, writable_dir
 
 app = typer.Typer(
     help="Landing-leg design for reusable launch vehicles: MuJoCo landings, DOE, surrogates, "
@@ -27,8 +32,8 @@ app = typer.Typer(
     add_completion=False,
     rich_markup_mode=None,  # help texts name TOML tables like [design_space]: print them as written
 )
-out = Console()
-err = Console(stderr=True)
+out = Console(markup=False)
+err = Console(stderr=True, markup=False)
 
 ConfigArg = Annotated[Path, typer.Argument(help="TOML config (e.g. configs/reference.toml)", show_default=False)]
 SetOpt = Annotated[
@@ -41,22 +46,40 @@ JsonOpt = Annotated[
 
 
 def _fail(message: str) -> None:
-    # escaped: messages name TOML tables ([design_space]), which rich would take for markup
-    err.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    line = " ".join(str(message).split()) or "failed"  # one line, whatever the exception said
+    err.print(Text.assemble(("error:", "bold red"), " ", line), highlight=False, soft_wrap=True)
     raise typer.Exit(2)
 
 
-def command(name: str | None = None, **kwargs) -> Callable:
-    """Register a command whose RlvErrors become one line and exit status 2."""
+def _check_outputs(kw: dict, files: tuple[str, ...], dirs: tuple[str, ...]) -> None:
+    """Every output path given to a command, checked before its work (``--json -`` is stdout).
+    The missing directories of an output file are made now, a DIR when it is written."""
+    for name in ("json_", *files):
+        target = kw.get(name)
+        if target is not None and str(target) != "-":
+            output_file(target)
+    for name in dirs:
+        if kw.get(name) is not None:
+            writable_dir(kw[name])
+
+
+def command(name: str | None = None, *, outputs: tuple[str, ...] = (), output_dirs: tuple[str, ...] = (),
+            **kwargs) -> Callable:
+    """Register a command whose RlvErrors become one line and exit status 2. ``outputs`` and
+    ``output_dirs`` name its parameters that are files or directories it writes (``json_`` is
+    always one): they are checked before the command runs."""
 
     def decorate(func):
         @functools.wraps(func)
         def wrapper(*args, **kw):
             try:
+                _check_outputs(kw, outputs, output_dirs)
                 return func(*args, **kw)
             except RlvError as exc:
                 _fail(str(exc))
             except KeyboardInterrupt:
+                if threading.current_thread() is threading.main_thread():
+                    signal.signal(signal.SIGINT, signal.SIG_IGN)  # more Ctrl-C would cut the exit short
                 err.print("interrupted")
                 raise typer.Exit(130)
 
@@ -121,7 +144,7 @@ def config_(config: ConfigArg, set_: SetOpt = None, json_: JsonOpt = None) -> No
 # --- geometry / model -----------------------------------------------------------------------------
 
 
-@command()
+@command(outputs=("rrd",))
 def geometry(
     config: ConfigArg,
     set_: SetOpt = None,
@@ -166,7 +189,7 @@ def geometry(
         raise RlvError(f"invalid leg topology: {g.reason}")
 
 
-@command()
+@command(outputs=("output",))
 def model(
     config: ConfigArg,
     output: Annotated[Path, typer.Option("-o", "--output", help="Where to write the MJCF (.xml)")],
@@ -215,7 +238,7 @@ def landing_rows(result, cfg) -> list[tuple[str, str, str]]:
     return rows
 
 
-@command()
+@command(outputs=("rrd", "plot"))
 def simulate(
     config: ConfigArg,
     condition: Annotated[str, typer.Option("-c", "--condition", help="A condition name under [conditions]")],
@@ -233,9 +256,6 @@ def simulate(
     dt = TIMESTEP if timestep is None else timestep
     if not (dt > 0 and math.isfinite(dt)):
         raise RlvError(f"--timestep: must be > 0, got {dt:g}")
-    for target in (rrd, plot):  # before the landing, not after it
-        if target is not None:
-            writable_file(target)
     result = run(cfg, condition, timestep=dt, record=rrd is not None or plot is not None)
     console = _console(json_)
     console.print(_table(f"Landing {condition} ({config})", landing_rows(result, cfg)))
@@ -278,16 +298,16 @@ WorkersOpt = Annotated[Optional[int], typer.Option("--workers", "-j", help="Work
 
 
 def _workers(workers: int | None) -> int:
-    from .parallel import default_workers
+    from .parallel import check_workers, default_workers
 
-    if workers is None:
-        return default_workers()
-    if workers < 1:
-        raise RlvError(f"--workers: must be >= 1, got {workers}")
-    return workers
+    return default_workers() if workers is None else check_workers(workers, "--workers")
 
 
-@command()
+def _seed(seed: int | None) -> int | None:
+    return None if seed is None else whole_number("--seed", seed, 0)
+
+
+@command(outputs=("out_toml", "plot"))
 def conditions(
     config: ConfigArg,
     samples: Annotated[int, typer.Option(help="Latin-hypercube samples of [condition_space] (the corners come on top)")] = 200,
@@ -306,7 +326,10 @@ def conditions(
     cfg = _load(config, set_)
     if samples < 1:
         raise RlvError(f"--samples: must be >= 1, got {samples}")
+    _seed(seed)
     n_workers = _workers(workers)
+    if plot is not None and tipping:
+        output_file(plot.with_name(plot.stem + "_tipping" + plot.suffix))
     console = _console(json_)
     with _progress_bar("landings", console) as update:
         result = cond_mod.sweep(cfg, samples, seed=seed, workers=n_workers, progress=update)
@@ -357,7 +380,7 @@ def conditions(
     _write_json(json_, summary)
 
 
-@command()
+@command(outputs=("plot",))
 def droptest(
     config: ConfigArg,
     condition: Annotated[str, typer.Option("-c", "--condition", help="The drop condition (pad_heights)")] = "droptest",
@@ -384,7 +407,7 @@ def droptest(
         table.add_row(
             row['channel'], f"{row['simulated_peak']:.4g} {row['unit']}", f"{row['simulated_peak_time']:.3f}",
             f"{row['measured_peak']:.4g}" if measured else "-", f"{row['measured_peak_time']:.3f}" if measured else "-",
-            f"{100 * row['peak_error']:+.1f} %" if measured else "-", f"{row['time_error']:+.3f}" if measured else "-",
+            f"{100 * row['peak_error']:+.1f} %" if row.get("peak_error") is not None else "-", f"{row['time_error']:+.3f}" if measured else "-",
         )
     console.print(table)
     if test is not None:
@@ -398,7 +421,7 @@ def droptest(
 # --- design of experiments ----------------------------------------------------------------------
 
 
-@command()
+@command(outputs=("csv",), output_dirs=("out_dir",))
 def doe(
     config: ConfigArg,
     samples: Annotated[int, typer.Option(help="Number of designs (maximin Latin hypercube over [design_space])")],
@@ -424,10 +447,12 @@ def doe(
     for name in names:
         if cfg.condition(name).is_drop:
             raise RlvError(f"--conditions: {name} is a drop test, not a landing condition")
+    _seed(seed)
+    n_workers = None if scheduler is not None and workers is None else _workers(workers)
     console = _console(json_)
     with _progress_bar("DOE samples", console) as update:
-        summary = run_doe(cfg, out_dir, samples, names, workers=_workers(workers) if scheduler is None else workers,
-                          seed=seed, scheduler=scheduler, progress=update)
+        summary = run_doe(cfg, out_dir, samples, names, workers=n_workers, seed=seed, scheduler=scheduler,
+                          progress=update)
     table = Table(title=f"DOE {out_dir}: {samples} designs, plan min distance {summary['plan'].get('min_distance', float('nan')):.3f}", title_justify="left")
     for column in ("condition", "ok", "failed"):
         table.add_column(column, justify="right")
@@ -443,7 +468,7 @@ def doe(
     _write_json(json_, summary)
 
 
-@command()
+@command(outputs=("plot",))
 def sensitivity(
     doe_dir: Annotated[Path, typer.Argument(help="A DOE directory (rlv doe --out)")],
     levels: Annotated[int, typer.Option(help="Levels per factor")] = 5,
@@ -488,6 +513,7 @@ def fit(
     from .fitting import fit_doe
     from .study import StudyDir
 
+    _seed(seed)
     cfg = None
     if config is not None or set_:  # the DOE's own config otherwise (StudyDir.config)
         cfg = StudyDir(doe_dir).config(config, parse_overrides(set_) if set_ else None)
@@ -525,14 +551,14 @@ def _optimum_tables(console: Console, study) -> None:
         console.print(f"candidate {candidate.index}: real landings {verdict}")
     chosen = study.chosen
     if chosen is None:
-        console.print("[bold red]no candidate met every requirement in the real landings[/]")
+        console.print(Text("no candidate met every requirement in the real landings", style="bold red"))
         return
     checks = Table(title="Requirements, real landings of the chosen design", title_justify="left")
     for column in ("requirement", "value", "limit", "met"):
         checks.add_column(column, justify="right")
     for name, check in chosen.checks.items():
         checks.add_row(name, f"{check.value:.4g}" if not isinstance(check.value, bool) else str(check.value),
-                       str(check.limit), "yes" if check.ok else "[red]no[/]")
+                       str(check.limit), "yes" if check.ok else Text("no", style="red"))
     console.print(checks)
     table13 = Table(title="Surrogate vs real (Table 13)", title_justify="left")
     for column in ("response", "unit", "surrogate", "real", "error %"):
@@ -569,6 +595,7 @@ def optimize(
     from .reproduce import optimize_study
     from .study import StudyDir, optimum_file
 
+    _seed(seed)
     settings = StudyDir(doe_dir).settings()  # the sizes `rlv reproduce` used in DIR, else the full ones
     if evals is not None and evals < 2 * settings.pop_size:
         raise RlvError(f"--evals: must be >= {2 * settings.pop_size}, got {evals}")
@@ -587,7 +614,7 @@ def optimize(
     _write_json(json_, study.to_dict())
 
 
-@command()
+@command(output_dirs=("out_dir",))
 def reproduce(
     config: ConfigArg,
     out_dir: Annotated[Path, typer.Option("--out", help="Study directory (rerunning resumes)")],
@@ -629,8 +656,8 @@ def reproduce(
         f"{k} {v:.4g}" if v is not None and v == v else f"{k} -" for k, v in summary.igd.items()))
     if summary.reused:
         console.print("reused: " + ", ".join(summary.reused))
-    console.print(f"report: {summary.report} ({summary.timings['total']:.1f} s)"
-                  + (" [bold]QUICK RUN: not the study's numbers[/]" if settings.quick else ""))
+    console.print(Text.assemble(f"report: {summary.report} ({summary.timings['total']:.1f} s)",
+                                (" QUICK RUN: not the study's numbers", "bold") if settings.quick else ""))
     _write_json(json_, summary.to_dict())
 
 
@@ -679,10 +706,10 @@ def _montecarlo_tables(console: Console, result) -> None:
                       _where(run["condition"]))
     console.print(worst)
     for item in result.untrusted[:5]:
-        console.print(f"untrusted landing {item['sample']}: {escape(item['error'])}")
+        console.print(f"untrusted landing {item['sample']}: {item['error']}")
 
 
-@command()
+@command(outputs=("plot", "worst_toml"), output_dirs=("out_dir",))
 def montecarlo(
     config: ConfigArg,
     design: DesignOpt = None,
@@ -704,9 +731,7 @@ def montecarlo(
     cfg = design_config(_load(config, set_), design)
     if samples < 1:
         raise RlvError(f"--samples: must be >= 1, got {samples}")
-    for target in (plot, worst_toml):
-        if target is not None:
-            writable_file(target)
+    _seed(seed)
     console = _console(json_)
     looks = planned_looks(samples) if sequential else None
     with _progress_bar("landings", console) as update:
@@ -727,7 +752,7 @@ def montecarlo(
     _write_json(json_, result.to_dict())
 
 
-@command()
+@command(outputs=("out_toml",))
 def worstcase(
     config: ConfigArg,
     design: DesignOpt = None,
@@ -746,8 +771,7 @@ def worstcase(
     from .robust.worstcase import worst_case
 
     cfg = design_config(_load(config, set_), design)
-    if out_toml is not None:
-        writable_file(out_toml)
+    _seed(seed)
     names = [n.strip() for n in requirements.split(",") if n.strip()]
     console = _console(json_)
     with _progress_bar("landings", console) as update:
@@ -762,9 +786,9 @@ def worstcase(
                       f"{case.margin:+.3g}" + (" FAILS" if case.fails else ""), case.found_by, _where(case.condition))
     console.print(table)
     for note in result.notes:
-        console.print(f"note: {escape(note)}")
+        console.print(f"note: {note}")
     for item in result.untrusted[:5]:
-        console.print(f"untrusted landing at {_where(item['condition'])}: {escape(item['error'])}")
+        console.print(f"untrusted landing at {_where(item['condition'])}: {item['error']}")
     if out_toml is not None:
         out_toml.write_text(result.to_toml())
         console.print(f"worst cases written to {out_toml} as conditions tables")
