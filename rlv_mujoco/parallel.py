@@ -6,43 +6,113 @@ deadlock. A spawned worker imports everything afresh (about a second for MuJoCo 
 :func:`process_pool` starts the workers at once, each running ``prepare()`` (the imports a task
 needs) while the caller goes on. Each worker runs its BLAS and OpenMP single-threaded, as Dask's
 nanny does for its workers: one worker per core, and helper threads would only contend.
+
+Workers never outlive the driver. On Linux each asks the kernel to kill it when the driver dies
+(prctl PR_SET_PDEATHSIG, for a pool started from the main thread: the signal follows the thread
+that started the process); everywhere a watchdog thread in each worker polls its parent and
+ends the worker once the driver is gone (killed by SIGKILL, say). A driver leaving a pool on an
+exception (Ctrl-C, a failed task) terminates its workers at once instead of waiting for the
+tasks in flight, whose results nobody would read. A worker that dies (killed, out of memory)
+ends the batch with :class:`WorkerDied`, one line; what finished before it has been yielded.
 """
 
 from __future__ import annotations
 
+import ctypes
+import importlib
 import multiprocessing
 import os
 import signal
+import sys
 import threading
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator, Sequence
 
-from .errors import ConfigError
+from .errors import ConfigError, RlvError
 
 # Thread pools of numerical libraries, sized by these variables when a worker loads them.
 SINGLE_THREADED = {name: "1" for name in (
     "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")}
 _SPAWN_LOCK = threading.Lock()
+# More worker processes than this many per CPU only contend (and hundreds hang the machine).
+WORKERS_PER_CPU = 4
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_WATCHDOG_PERIOD = 0.5  # s between a worker's looks at its parent
+
+
+class WorkerDied(RlvError):
+    """A worker process ended abruptly (killed, out of memory) while a batch was running."""
+
+    reason = "a worker process ended abruptly (killed, or out of memory)"
 
 
 def default_workers() -> int:
+    """One worker per CPU this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0)) or 1
     return os.cpu_count() or 1
 
 
-def check_workers(workers: Any) -> int:
-    """``workers`` if it is a whole number >= 1; else a one-line ConfigError naming it."""
+def max_workers() -> int:
+    return WORKERS_PER_CPU * default_workers()
+
+
+def check_workers(workers: Any, where: str = "workers") -> int:
+    """``workers`` if it is a whole number from 1 to :func:`max_workers`; else a one-line
+    ConfigError naming ``where``."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ConfigError(f"workers: must be a whole number >= 1, got {workers!r}")
+        raise ConfigError(f"{where}: must be a whole number >= 1, got {workers!r}")
+    if workers > max_workers():
+        raise ConfigError(
+            f"{where}: at most {max_workers()} on this machine ({WORKERS_PER_CPU} per CPU, "
+            f"{default_workers()} CPUs), got {workers}"
+        )
     return workers
 
 
-def _start_worker(prepare: Callable[[], None] | None) -> None:
-    # Ctrl-C reaches the whole process group: the driver handles it (and shuts the pool down
-    # once the tasks in flight end); a worker would only print a traceback.
+def _die_with_parent(parent: int, from_main_thread: bool) -> None:
+    """End this worker when the driver process ``parent`` is gone."""
+    if from_main_thread and sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the watchdog below still does it, within a period
+    if os.getppid() != parent:  # the driver died before the request above was made
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(_WATCHDOG_PERIOD)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="rlv-parent-watchdog", daemon=True).start()
+
+
+def _reference(function: Callable | None) -> tuple[str, str] | None:
+    """A top-level function as (module, qualified name), to import in the worker when asked:
+    unpickling the function itself would import its module before the worker has set up."""
+    if function is None:
+        return None
+    module, qualname = getattr(function, "__module__", None), getattr(function, "__qualname__", "<")
+    if module is None or "<" in qualname:
+        raise TypeError(f"prepare: must be a top-level function, got {function!r}")
+    return module, qualname
+
+
+def _start_worker(prepare: tuple[str, str] | None, parent: int, from_main_thread: bool) -> None:
+    # Ctrl-C reaches the whole process group: the driver handles it (and ends the workers);
+    # a worker would only print a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent, from_main_thread)  # first: prepare() may import for seconds
     if prepare is not None:
-        prepare()
+        function = importlib.import_module(prepare[0])
+        for name in prepare[1].split("."):
+            function = getattr(function, name)
+        function()
 
 
 def _ready() -> int:
@@ -55,8 +125,10 @@ def start_pool(workers: int, prepare: Callable[[], None] | None = None) -> Proce
     single-threaded (variables the user set are kept). The caller shuts it down."""
     check_workers(workers)
     context = multiprocessing.get_context("spawn")
+    # Workers are started by this thread (in submit below): the death signal follows it.
+    from_main_thread = threading.current_thread() is threading.main_thread()
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start_worker,
-                               initargs=(prepare,))
+                               initargs=(_reference(prepare), os.getpid(), from_main_thread))
     try:
         # Each submit spawns one more worker while none is idle: all of them start here, with
         # the environment set for them (a spawned process copies it when it starts).
@@ -71,19 +143,53 @@ def start_pool(workers: int, prepare: Callable[[], None] | None = None) -> Proce
                     if value is None:
                         os.environ.pop(name, None)
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
+        terminate_pool(pool)
         raise
     return pool
 
 
+def terminate_pool(pool: ProcessPoolExecutor, timeout: float = 5.0) -> None:
+    """Shut ``pool`` down now: pending tasks cancelled, the workers terminated (not waited
+    for: what they compute is dropped), and reaped."""
+    # ProcessPoolExecutor has no public handle on its processes before Python 3.14
+    # (terminate_workers); its _processes dict is the same in 3.9 to 3.13.
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + timeout
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+            process.join(1.0)
+
+
 @contextmanager
 def process_pool(workers: int, prepare: Callable[[], None] | None = None) -> Iterator[ProcessPoolExecutor]:
-    """:func:`start_pool` as a context: the pool is shut down on leaving."""
+    """:func:`start_pool` as a context: on leaving, the pool is shut down once its tasks end, or
+    at once (:func:`terminate_pool`) when an exception (Ctrl-C included) leaves it."""
     pool = start_pool(workers, prepare)
     try:
         yield pool
+    except BaseException as exc:
+        with _deaf_to_ctrl_c(isinstance(exc, KeyboardInterrupt)):  # a second Ctrl-C waits for this
+            terminate_pool(pool)
+        raise
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextmanager
+def _deaf_to_ctrl_c(active: bool) -> Iterator[None]:
+    if not active or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        signal.signal(signal.SIGINT, previous)
 
 
 def map_batches(
@@ -134,6 +240,8 @@ def _map_on(pool: ProcessPoolExecutor, function, batches, args, workers: int):
                 index = running.pop(future)
                 yield index, future.result()
                 submit()
+    except BrokenProcessPool:  # from a result, or from submit once the pool knows
+        raise WorkerDied(f"{WorkerDied.reason}; the work finished before it is kept") from None
     finally:
         for future in running:
             future.cancel()

@@ -10,7 +10,9 @@ import signal
 import pytest
 
 from rlv_mujoco.errors import RlvError
-from rlv_mujoco.parallel import SINGLE_THREADED, map_batches, process_pool
+from rlv_mujoco.parallel import (
+    SINGLE_THREADED, WORKERS_PER_CPU, check_workers, default_workers, map_batches, max_workers, process_pool,
+)
 
 PREPARED = {"count": 0}
 
@@ -60,7 +62,20 @@ def test_a_started_pool_is_reused_and_one_worker_runs_here():
     assert single["pid"] == os.getpid() and single["sums"] == [7]
 
 
-@pytest.mark.parametrize("workers", [0, -1, 1.5, True, "2"])
+@pytest.mark.parametrize("workers", [0, -1, 1.5, True, "2", 1000])
 def test_bad_worker_counts_are_named(workers):
     with pytest.raises(RlvError, match="workers"):
         list(map_batches(describe, [[1]], args=(0,), workers=workers))
+
+
+def test_worker_count_is_capped_per_cpu():
+    assert max_workers() == WORKERS_PER_CPU * default_workers()
+    assert check_workers(max_workers()) == max_workers()
+    with pytest.raises(RlvError, match=rf"--workers: at most {max_workers()} on this machine"):
+        check_workers(max_workers() + 1, "--workers")
+
+
+def test_a_prepare_function_must_be_importable_in_the_worker():
+    with pytest.raises(TypeError, match="prepare: must be a top-level function"):
+        with process_pool(2, lambda: None):
+            pass
