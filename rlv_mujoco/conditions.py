@@ -36,7 +36,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from .config import CONDITION_DIMENSIONS, Config, ConditionSpace, config_from_dict
-from .errors import ConfigError, RlvError
+from .errors import ConfigError, RlvError, whole_number
 from .landing import load_native_laws, simulate
 from .parallel import check_workers, map_batches
 from .responses import ranked, response, response_keys
@@ -88,6 +88,7 @@ def sample_conditions(
     """
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
         raise RlvError(f"samples: must be a whole number >= 0, got {samples!r}")
+    seed = whole_number("seed", seed, 0)
     lower = np.array([space.bounds[n][0] for n in CONDITION_DIMENSIONS])
     upper = np.array([space.bounds[n][1] for n in CONDITION_DIMENSIONS])
     varied = [i for i, n in enumerate(CONDITION_DIMENSIONS) if n in space.varied]

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from .errors import RlvError, writable_file
 from .responses import response
@@ -418,7 +419,7 @@ def plot_main_effects(table: Sequence[Mapping[str, Any]], path, levels_axis: str
         ax.set_title(name)
         ax.set_xlabel(levels_axis)
         ax.set_ylabel("mean response")
-        ax.set_xticks(range(1, len(means) + 1))
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # not one tick per level of hundreds
         ax.grid(alpha=0.3)
     for ax in axes[n:]:
         ax.set_visible(False)

@@ -13,11 +13,14 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..config import Config
-from ..errors import ConfigError, RlvError
+from ..config import Config, check_design_bounds
+from ..errors import ConfigError, RlvError, whole_number
 from .evaluate import RESPONSE_COLUMNS, evaluate_sample, flatten_response
-from .plan import DesignPlan, LhsResult, make_plan, maximin_lhs, min_distance, phi_p, scale_to_bounds
-from ..parallel import check_workers
+from .plan import (
+    MAX_SAMPLES, DesignPlan, LhsResult, check_plan_size, make_plan, maximin_lhs, min_distance, phi_p,
+    scale_to_bounds,
+)
+from ..parallel import WorkerDied, check_workers
 from .runners import (
     dask_client,
     default_workers,
@@ -33,7 +36,7 @@ from .store import CSV_NAME, DATABASE_NAME, DoeStore
 
 __all__ = [
     "run_doe", "default_conditions", "evaluate_sample", "flatten_response", "RESPONSE_COLUMNS",
-    "DesignPlan", "LhsResult", "make_plan", "maximin_lhs", "min_distance", "phi_p",
+    "DesignPlan", "LhsResult", "MAX_SAMPLES", "make_plan", "maximin_lhs", "min_distance", "phi_p",
     "scale_to_bounds", "DoeStore", "DATABASE_NAME", "CSV_NAME", "run_local", "run_dask",
     "dask_client", "local_pool", "make_batches", "evaluate_batch", "default_workers", "rich_progress",
     "main_effects", "sensitivity", "sensitivity_ranking", "evaluate_into", "evaluator_name",
@@ -81,12 +84,14 @@ def run_doe(
     Dask when ``scheduler`` is ``"local"`` (a LocalCluster of ``workers`` processes), a
     scheduler address, or a ``dask.distributed.Client``. Rerunning with the same arguments
     resumes: (sample, condition) pairs already stored are skipped; a DIR made with another
-    config, seed, size, conditions or evaluator is refused (RlvError). ``progress(done, total)``
-    is called with the number of finished samples. ``plan_options`` go to :func:`maximin_lhs`.
+    config, seed, size, conditions or evaluator is refused (RlvError). ``conditions`` is a list
+    of condition names, or one name. ``progress(done, total)`` is called with the number of
+    finished samples. ``plan_options`` go to :func:`maximin_lhs`.
 
     Returns a JSON-ready summary: paths, counts per condition, plan spacing, timing.
     """
     start = time.perf_counter()
+    samples, seed = check_plan_size(samples), whole_number("seed", seed, 0)
     conditions = _check_request(cfg, samples, conditions)
     n_workers = default_workers() if workers is None else check_workers(workers)
     expected = _expected_meta(cfg, samples, seed, conditions, evaluator)
@@ -116,8 +121,14 @@ def run_doe(
         if scheduler is None:
             if tasks:
                 start_pool()
-            evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, workers=n_workers, pool=pool,
-                                      batch_size=batch_size, progress=progress, done=finished, total=samples)
+            try:
+                evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, workers=n_workers, pool=pool,
+                                          batch_size=batch_size, progress=progress, done=finished, total=samples)
+            except WorkerDied:
+                done = store.done()
+                stored = sum(all((i, c) in done for c in conditions) for i in range(samples))
+                raise WorkerDied(f"{WorkerDied.reason}; {stored} of {samples} samples are stored in "
+                                 f"{store.out_dir}: run the same command again to resume") from None
         else:
             with dask_client(scheduler, workers) as client:
                 evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, workers=n_workers,
@@ -143,12 +154,15 @@ def run_doe(
         }
 
 
-def _check_request(cfg: Config, samples: int, conditions: Sequence[str] | None) -> list[str]:
+def _check_request(cfg: Config, samples: int, conditions: Sequence[str] | str | None) -> list[str]:
     """The conditions to simulate, after checking the request (ConfigError naming the field)."""
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
         raise ConfigError(f"samples: must be a whole number >= 2, got {samples!r}")
     if not cfg.design_space:
         raise ConfigError("design_space: no design variables to sample")
+    check_design_bounds(cfg)
+    if isinstance(conditions, str):  # one name, not its letters
+        conditions = [conditions]
     conditions = list(default_conditions(cfg) if conditions is None else conditions)
     if not conditions:
         raise ConfigError("conditions: no landing condition to simulate")

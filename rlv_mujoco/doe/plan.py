@@ -19,6 +19,12 @@ uniformly.
 
 scipy's own ``optimization="random-cd"`` minimises a discrepancy, not the spacing, and makes the
 minimum distance worse (docs/method.md, section 2), so it is not used.
+
+Size: the search keeps the n x n squared distances (8 n^2 bytes) and sums them in blocks of
+rows, so that nothing else of that size is held: 0.3 GB and about 15 s at 2000 points, 1 GB and
+about a minute at the cap of :data:`MAX_SAMPLES` = 10000 points (measured on 2 shared cores).
+Larger plans are refused with one line rather than left to exhaust the machine's memory (100000
+points would need 80 GB).
 """
 
 from __future__ import annotations
@@ -27,10 +33,13 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
-from scipy.spatial.distance import pdist, squareform
+from scipy.spatial.distance import cdist, pdist
 from scipy.stats import qmc
 
-from ..errors import ConfigError
+from ..errors import ConfigError, whole_number
+
+MAX_SAMPLES = 10_000  # points of one maximin plan: its n x n distances take 8 n^2 bytes
+_BLOCK_ROWS = 256  # rows of the distance matrix summed at a time (8 * 256 * n bytes each)
 
 
 @dataclass(frozen=True)
@@ -81,7 +90,9 @@ def phi_p(unit: np.ndarray, p: int = 50) -> float:
     dmin = dist.min()
     if dmin == 0:
         return float("inf")
-    return float(np.sum((dmin / dist) ** p) ** (1.0 / p) / dmin)
+    np.divide(dmin, dist, out=dist)  # in place: no second array of n^2 / 2 distances
+    np.power(dist, p, out=dist)
+    return float(np.sum(dist) ** (1.0 / p) / dmin)
 
 
 def _int_power(x: np.ndarray, n: int) -> np.ndarray:
@@ -96,6 +107,19 @@ def _int_power(x: np.ndarray, n: int) -> np.ndarray:
         if n:
             base = base * base
     return result
+
+
+def check_plan_size(n) -> int:
+    """``n`` if a maximin plan can have that many points (2 to :data:`MAX_SAMPLES`); else a
+    one-line ConfigError saying why."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise ConfigError(f"samples: need a whole number of at least 2 points for a plan, got {n!r}")
+    if n > MAX_SAMPLES:
+        raise ConfigError(
+            f"samples: a maximin plan holds at most {MAX_SAMPLES} points (its pairwise distances take "
+            f"8 n^2 bytes: {8 * float(n) ** 2 / 1e9:.3g} GB for {n}), got {n}"
+        )
+    return int(n)
 
 
 def maximin_lhs(
@@ -114,14 +138,15 @@ def maximin_lhs(
     seconds at any size; 2000 x 8 goes from a minimum distance of 0.13 to about 0.39), each of
     ``steps_per_iteration`` steps trying ``trials_per_step`` exchanges in one column (Jin et
     al.'s defaults: J = min(n/5, 50), M = min(2 n d / J, 100)). ``p`` must be an even integer
-    (the squared distances are raised to p/2). Memory: the n x n squared distances.
+    (the squared distances are raised to p/2). Memory: the n x n squared distances, so n is at
+    most :data:`MAX_SAMPLES`. ``seed`` is a whole number >= 0.
     """
-    if not isinstance(n, (int, np.integer)) or n < 2:
-        raise ConfigError(f"samples: need at least 2 points for a plan, got {n!r}")
+    check_plan_size(n)
     if not isinstance(d, (int, np.integer)) or d < 1:
         raise ConfigError(f"design_space: need at least one design variable, got {d!r}")
     if p < 2 or p % 2:
         raise ConfigError(f"p: the phi_p exponent must be an even integer >= 2, got {p!r}")
+    seed = whole_number("seed", seed, 0)
     n, d = int(n), int(d)
     rng = np.random.default_rng(seed)
     x = qmc.LatinHypercube(d, seed=rng).random(n)
@@ -135,7 +160,9 @@ def maximin_lhs(
         # outer iterations.
         iterations = int(np.clip(2.2e8 / (n * trials_per_step * steps_per_iteration), 10, 200))
 
-    d2 = squareform(pdist(x, "sqeuclidean"))  # n^2 floats: 32 MB at n = 2000
+    d2 = np.empty((n, n))  # n^2 floats: 32 MB at n = 2000; filled by blocks of rows
+    for start in range(0, n, _BLOCK_ROWS):
+        d2[start : start + _BLOCK_ROWS] = cdist(x[start : start + _BLOCK_ROWS], x, "sqeuclidean")
     np.fill_diagonal(d2, np.inf)  # self-pairs contribute 0
 
     def exact_terms() -> tuple[float, np.ndarray, float]:
@@ -143,7 +170,10 @@ def maximin_lhs(
         # no overflow, and the incremental sums keep their precision relative to the current
         # total. Redone whenever the total has shrunk a lot (the plan has spread out).
         scale = float(d2.min())
-        terms = _int_power(scale / d2, half_p).sum(axis=1)  # each row's share of phi_p^p
+        terms = np.empty(n)  # each row's share of phi_p^p, summed a block of rows at a time
+        for start in range(0, n, _BLOCK_ROWS):
+            block = d2[start : start + _BLOCK_ROWS]
+            terms[start : start + _BLOCK_ROWS] = _int_power(scale / block, half_p).sum(axis=1)
         return scale, terms, terms.sum() / 2.0
 
     scale2, row_terms, total = exact_terms()
@@ -242,6 +272,7 @@ def maximin_lhs(
                 total_at_refresh = total
                 phi_current = phi_of(total)
 
+    del d2  # before the final spacing is computed
     return LhsResult(
         unit=best_x,
         min_distance=min_distance(best_x),

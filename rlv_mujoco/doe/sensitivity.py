@@ -13,7 +13,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import RlvError
+from ..errors import RlvError, damaged_file, whole_number
 from ..numeric import finite_or_none
 
 DEFAULT_GEOMETRY_RESPONSES = ("alpha_deg", "l_max", "margin")
@@ -32,8 +32,7 @@ def level_means(
     y = np.asarray(y, dtype=float)
     if x.ndim != 2 or y.shape != (x.shape[0],):
         raise RlvError(f"main effects: x must be (n, d) and y (n,), got {x.shape} and {y.shape}")
-    if not isinstance(levels, (int, np.integer)) or levels < 2:
-        raise RlvError(f"levels: must be a whole number >= 2, got {levels!r}")
+    whole_number("levels", levels, 2)
     bounds = np.asarray(bounds, dtype=float).reshape(-1, 2)
     if len(bounds) != x.shape[1]:
         raise RlvError(f"main effects: {x.shape[1]} factors but {len(bounds)} bounds")
@@ -108,20 +107,26 @@ def sensitivity(
     ``responses`` are result columns: a geometry response (``alpha_deg``, ``l_max``...) or a
     landing response of one condition as ``COND.NAME`` (``cond1.a_max``); default: alpha_deg,
     l_max, margin, and a_max, f_max, s_max, c_min in each condition. Geometry responses use
-    the samples with a valid topology, landing responses the successful runs. Returns {"levels",
-    "table", "ranking", "figure", "samples"}; ``figure`` is None here, the caller draws it
-    (:func:`rlv_mujoco.report.plot_main_effects`) and records where.
+    the samples with a valid topology, landing responses the successful runs. ``levels`` is at
+    most half the DOE's number of samples (a level's mean needs two samples at least). Returns
+    {"levels", "table", "ranking", "figure", "samples"}; ``figure`` is None here, the caller draws
+    it (:func:`rlv_mujoco.report.plot_main_effects`) and records where.
     """
     from .store import DATABASE_NAME, DoeStore
 
     if not (Path(out_dir) / DATABASE_NAME).is_file():
         raise RlvError(f"{out_dir}: no DOE here (no {DATABASE_NAME})")
-    with DoeStore(out_dir) as store:
+    with DoeStore(out_dir) as store, damaged_file(store.path, "DOE store"):
         meta = store.meta()
         if not meta:
             raise RlvError(f"{out_dir}: the DOE has no plan yet")
         factors, bounds = meta["names"], meta["bounds"]
         conditions = meta["conditions"]
+        n_samples = len(store.plan()[1])
+        most = max(2, n_samples // 2)
+        if whole_number("levels", levels, 2) > most:
+            raise RlvError(f"levels: at most {most} for a DOE of {n_samples} samples (two samples "
+                           f"a level at least), got {levels}")
         columns = set(store.columns())
         rows_by_condition = {c: store.results(condition=c) for c in conditions}
     if responses is None:
@@ -146,7 +151,8 @@ def sensitivity(
             rows = [r for r in rows_by_condition[conditions[0]] if r.get("geometry_valid")]
         if not rows:
             raise RlvError(f"sensitivity: {response}: no successful samples to analyse")
-        x_by_response[response] = np.array([[r[f] for f in factors] for r in rows], dtype=float)
+        with damaged_file(Path(out_dir) / DATABASE_NAME, "DOE store"):
+            x_by_response[response] = np.array([[r[f] for f in factors] for r in rows], dtype=float)
         y_by_response[response] = column(rows, name)
 
     table = []

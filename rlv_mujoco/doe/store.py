@@ -20,10 +20,15 @@ Tables:
 The database is in WAL mode and each sample's rows are committed in one transaction as they
 arrive, so a killed run loses at most the samples in flight and never leaves half a sample.
 Only the driver process writes.
+
+A store damaged or edited by hand (a table dropped, a meta value that is not JSON or lacks a
+key, text where a number belongs, plan rows deleted) is refused with one line naming the file
+and the damage, when it is read.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -34,7 +39,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import RlvError
-from .evaluate import RESPONSE_COLUMNS
+from .evaluate import GEOMETRY_COLUMNS, LANDING_COLUMNS, RESPONSE_COLUMNS
 
 DATABASE_NAME = "doe.sqlite"
 CSV_NAME = "doe.csv"
@@ -50,6 +55,11 @@ RESUME_KEYS = {
     "evaluator": "evaluator",
 }
 _FIXED_COLUMNS = ("sample", "condition", "status", "error", "wall_time")
+# Result columns that hold numbers (or NULL), besides the design variables.
+_NUMERIC_COLUMNS = frozenset(("sample", "wall_time") + LANDING_COLUMNS
+                             + tuple(c for c in GEOMETRY_COLUMNS if c != "geometry_reason"))
+# Meta values the store itself reads, and their JSON types.
+_META_TYPES = {"names": list, "conditions": list, "n_samples": int, "seed": int, "bounds": list}
 
 
 def _quote(name: str) -> str:
@@ -91,11 +101,31 @@ class SampleStore:
         # WAL + NORMAL: a commit survives the process being killed (not a power cut), and
         # commits stay cheap.
         self.connection.execute("PRAGMA synchronous=NORMAL")
-        with self.connection:
-            self.connection.execute(
-                "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)"
-            )
+        with self._reading():
+            with self.connection:
+                self.connection.execute(
+                    "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)"
+                )
         self._columns: list[str] | None = None
+
+    def _damaged(self, what: str) -> RlvError:
+        return RlvError(f"{self.path}: damaged DOE store ({what})")
+
+    @contextlib.contextmanager
+    def _reading(self):
+        """SQLite errors of a query as one line: a dropped table or column, a corrupt page is
+        damage; a locked or full disk is said as SQLite says it."""
+        try:
+            yield
+        except sqlite3.DatabaseError as exc:
+            message = " ".join(str(exc).split())
+            if isinstance(exc, sqlite3.OperationalError) and not message.startswith("no such"):
+                raise RlvError(f"{self.path}: {message}") from None
+            raise self._damaged(message) from None
+
+    def _query(self, sql: str, params: Sequence[Any] = ()) -> list[tuple]:
+        with self._reading():
+            return self.connection.execute(sql, params).fetchall()
 
     # -- context manager --------------------------------------------------------------------
 
@@ -111,9 +141,22 @@ class SampleStore:
     # -- meta and plan ----------------------------------------------------------------------
 
     def meta(self) -> dict[str, Any]:
-        """The stored settings ({} for a new DIR)."""
-        rows = self.connection.execute("SELECT key, value FROM meta").fetchall()
-        return {key: json.loads(value) for key, value in rows}
+        """The stored settings ({} for a new DIR); an RlvError if they are damaged."""
+        out = {}
+        for key, value in self._query("SELECT key, value FROM meta"):
+            try:
+                out[key] = json.loads(value)
+            except (TypeError, json.JSONDecodeError):
+                raise self._damaged(f"meta {key!r} is not JSON") from None
+        for key, kind in _META_TYPES.items():
+            if key in out and (not isinstance(out[key], kind) or isinstance(out[key], bool)):
+                raise self._damaged(f"meta {key!r} is not a {kind.__name__}: {_short(out[key])}")
+        for key in ("names", "conditions"):  # what every reader of a store needs
+            if out and key not in out:
+                raise self._damaged(f"meta has no {key!r}")
+            if out and not all(isinstance(v, str) for v in out[key]):
+                raise self._damaged(f"meta {key!r} must list names")
+        return out
 
     def initialise(
         self,
@@ -167,6 +210,8 @@ class SampleStore:
         for key, what in self.resume_keys.items():
             if key not in expected:
                 continue
+            if key not in stored:
+                raise self._damaged(f"meta has no {key!r}")
             # compare as JSON, the way they are stored (tuples become lists)
             new = json.loads(json.dumps(expected[key]))
             if stored.get(key) != new:
@@ -178,12 +223,22 @@ class SampleStore:
 
     def plan(self) -> tuple[list[str], np.ndarray]:
         """The design variable names and the (n, d) plan, in sample order."""
-        names = self.meta().get("names")
+        meta = self.meta()
+        names = meta.get("names")
         if names is None:
             raise RlvError(f"{self.path}: holds no {self.kind} plan")
         cols = ", ".join(_quote(n) for n in names)
-        rows = self.connection.execute(f"SELECT {cols} FROM samples ORDER BY sample").fetchall()
-        return list(names), np.array(rows, dtype=float).reshape(len(rows), len(names))
+        rows = self._query(f"SELECT sample, {cols} FROM samples ORDER BY sample")
+        expected = meta.get("n_samples", len(rows))
+        if [row[0] for row in rows] != list(range(expected)):
+            raise self._damaged(f"the plan has {len(rows)} of its {expected} samples")
+        try:
+            points = np.array([row[1:] for row in rows], dtype=float).reshape(len(rows), len(names))
+        except ValueError:
+            raise self._damaged("the plan holds values that are not numbers") from None
+        if not np.all(np.isfinite(points)):
+            raise self._damaged("the plan holds values that are not finite numbers")
+        return list(names), points
 
     def sample_count(self) -> int:
         """How many points the plan holds (0 before :meth:`initialise`)."""
@@ -212,15 +267,17 @@ class SampleStore:
     def columns(self) -> list[str]:
         """The columns of the results table, in order."""
         if self._columns is None:
-            info = self.connection.execute("PRAGMA table_info(results)").fetchall()
+            info = self._query("PRAGMA table_info(results)")
             self._columns = [row[1] for row in info]
         return list(self._columns)
 
     def done(self) -> set[tuple[int, str]]:
         """The (sample, condition) pairs already stored (ok or failed)."""
         if not self.columns():
+            if self.meta():
+                raise self._damaged("no results table")
             return set()
-        return set(self.connection.execute("SELECT sample, condition FROM results").fetchall())
+        return set(self._query("SELECT sample, condition FROM results"))
 
     def add_sample_results(
         self, sample: int, design: Mapping[str, float], rows: Iterable[Mapping[str, Any]]
@@ -230,7 +287,7 @@ class SampleStore:
         rows = [dict(r) for r in rows]
         known = set(self.columns())
         inserted = 0
-        with self.connection:
+        with self._reading(), self.connection:
             for row in rows:
                 for key in row:
                     if key not in known:
@@ -262,18 +319,28 @@ class SampleStore:
             clauses.append("status = ?")
             params.append(status)
         where = f" WHERE {' AND '.join(clauses)}" if clauses else ""
-        cursor = self.connection.execute(
-            f"SELECT * FROM results{where} ORDER BY sample, condition", params
-        )
-        names = [d[0] for d in cursor.description]
-        return [dict(zip(names, row)) for row in cursor.fetchall()]
+        with self._reading():
+            cursor = self.connection.execute(
+                f"SELECT * FROM results{where} ORDER BY sample, condition", params
+            )
+            names = [d[0] for d in cursor.description]
+            rows = [dict(zip(names, row)) for row in cursor.fetchall()]
+        numeric = _NUMERIC_COLUMNS.union(self.meta().get("names", ())).intersection(names)
+        for row in rows:
+            for column in numeric:
+                if isinstance(row[column], (str, bytes)):
+                    raise self._damaged(
+                        f"sample {row.get('sample')!r}, {row.get('condition')}: {column} is "
+                        f"{_short(str(row[column]))!r}, not a number"
+                    )
+        return rows
 
     def counts(self) -> dict[str, dict[str, int]]:
         """{condition: {"ok": n, "failed": m}}."""
         out: dict[str, dict[str, int]] = {}
         for condition in self.meta().get("conditions", []):
             out[condition] = {s: 0 for s in STATUSES}
-        for condition, status, count in self.connection.execute(
+        for condition, status, count in self._query(
             "SELECT condition, status, COUNT(*) FROM results GROUP BY condition, status"
         ):
             out.setdefault(condition, {s: 0 for s in STATUSES})[status] = count
@@ -283,14 +350,12 @@ class SampleStore:
         """Write every result row to a CSV file (default ``DIR/doe.csv`` for a DOE) and return its path."""
         path = Path(path) if path is not None else self.out_dir / self.csv_name
         columns = self.columns()
-        cursor = self.connection.execute(
-            f"SELECT {', '.join(map(_quote, columns))} FROM results ORDER BY sample, condition"
-        )
+        rows = self._query(f"SELECT {', '.join(map(_quote, columns))} FROM results ORDER BY sample, condition")
         tmp = path.with_name(path.name + ".tmp")
         with open(tmp, "w", newline="") as handle:
             writer = csv.writer(handle)
             writer.writerow(columns)
-            for row in cursor:
+            for row in rows:
                 writer.writerow(["" if v is None else repr(v) if isinstance(v, float) else v
                                  for v in row])
         tmp.replace(path)  # never a half-written CSV under the real name
