@@ -14,6 +14,7 @@ import dataclasses
 import hashlib
 import json
 import math
+from numbers import Integral, Real
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -484,21 +485,46 @@ TABLES: tuple[TableDecl, ...] = (
 _HARD_POINT_AXES = {"x": 0, "y": 1, "z": 2}
 
 
+# Hard-point coordinates that cannot vary: b and c lie in the leg plane (z = 0).
+_FIXED_COORDINATES = ("b_z", "c_z")
+
+
+def _section_field(section: str, key: str) -> dataclasses.Field | None:
+    cls = SECTIONS.get(section)
+    return next((f for f in dataclasses.fields(cls) if f.name == key), None) if cls else None
+
+
 def design_variable_path(name: str) -> tuple[str, str, int | None]:
     """Where a design variable lives: ``a_x`` -> (leg, a, 0); ``p0`` -> (damper, p0, None).
 
-    Hard-point coordinates are ``{a,b,c}_{x,y,z}``; any other name is a scalar field of one of
-    the sections (``p0``, ``orifice_comp``, ``lower_mass``...) or a dotted ``section.field``.
+    Hard-point coordinates are ``{a,b,c}_{x,y,z}`` (except b_z and c_z, fixed in the leg plane);
+    any other name is a numeric scalar field of one of the sections (``p0``, ``orifice_comp``,
+    ``lower_mass``...) or a dotted ``section.field``. Anything else is a ConfigError.
     """
-    if "." in name:
-        section, key = name.split(".", 1)
-        return section, key, None
+    where = f"design_space.{name}"
+    if name in _FIXED_COORDINATES:
+        raise ConfigError(f"{where}: b and c lie in the leg plane (z = 0), so {name} cannot vary")
     if len(name) == 3 and name[0] in "abc" and name[1] == "_" and name[2] in _HARD_POINT_AXES:
         return "leg", name[0], _HARD_POINT_AXES[name[2]]
-    for section, cls in SECTIONS.items():
-        if name in {f.name for f in dataclasses.fields(cls)}:
-            return section, name, None
-    raise ConfigError(f"design_space.{name}: not a design variable (use a_x..c_z or a field name)")
+    if "." in name:
+        section, key = name.split(".", 1)
+        if section not in SECTIONS:
+            raise ConfigError(f"{where}: no section {section!r} (design variables are in: {', '.join(SECTIONS)})")
+    else:
+        section = next((sec for sec, cls in SECTIONS.items()
+                        if name in {f.name for f in dataclasses.fields(cls)}), None)
+        if section is None:
+            raise ConfigError(f"{where}: not a design variable (use a_x..c_y or a field name like p0)")
+        key = name
+    f = _section_field(section, key)
+    if f is None:
+        known = ", ".join(g.name for g in dataclasses.fields(SECTIONS[section]) if str(g.type) == "float")
+        raise ConfigError(f"{where}: {section} has no field {key!r} (its numbers: {known})")
+    if str(f.type) != "float":
+        what = "a whole number" if str(f.type) == "int" else "not one number"
+        hint = f" (vary one coordinate: {key}_x, {key}_y...)" if section == "leg" and key in "abc" else ""
+        raise ConfigError(f"{where}: {section}.{key} is {what}, not a design variable{hint}")
+    return section, key, None
 
 
 # --- loading ---------------------------------------------------------------------------------
@@ -600,8 +626,26 @@ def design_vector(cfg: Config, names: list[str] | None = None) -> dict[str, floa
 # --- validation ------------------------------------------------------------------------------
 
 
+def _sequence(value: Any) -> list | None:
+    """``value`` as a list if it is a sequence of items (a list, tuple, numpy array), else None."""
+    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__len__") or not hasattr(value, "__iter__"):
+        return None
+    return list(value)
+
+
+def _plain(value: Any) -> Any:
+    """Numbers as Python's int and float (numpy scalars unwrapped), sequences as lists, so that
+    ``raw`` is plain JSON whatever the caller passed (and hashes as the TOML would)."""
+    if isinstance(value, Integral) and not isinstance(value, bool):
+        return int(value)
+    if isinstance(value, Real):
+        return float(value)
+    items = _sequence(value)
+    return [_plain(v) for v in items] if items is not None else value
+
+
 def _number(where: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, Real):  # numpy's bool is no Real
         raise ConfigError(f"{where}: expected a number, got {value!r}")
     value = float(value)
     if not math.isfinite(value):
@@ -631,17 +675,19 @@ def _convert(where: str, value: Any, f: dataclasses.Field) -> Any:
             raise ConfigError(f"{where}: expected true or false, got {value!r}")
         return value
     if annotation == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, bool) or not isinstance(value, Integral):
             raise ConfigError(f"{where}: expected a whole number, got {value!r}")
-        _check(where, value, f)
-        return value
+        _check(where, int(value), f)
+        return int(value)
     if annotation in ("float", "float | None"):  # TOML has no null: a given value is a number
         number = _number(where, value)
         _check(where, number, f)
         return number
     if annotation.startswith("tuple"):
-        if not isinstance(value, list):
+        items = _sequence(value)  # a list in TOML; a tuple or an array from Python
+        if items is None:
             raise ConfigError(f"{where}: expected a list of numbers, got {value!r}")
+        value = items
         length = annotation.count("float") if "..." not in annotation else None
         if length is not None and len(value) != length:
             raise ConfigError(f"{where}: expected {length} numbers, got {len(value)}")
@@ -666,6 +712,7 @@ def _section(name: str, cls: type, table: Any, *, partial_ok: bool = False) -> A
                 raise ConfigError(f"{name}.{key}: missing")
             continue
         values[key] = _convert(f"{name}.{key}", table[key], f)
+        table[key] = _plain(table[key])
     return cls(**values)
 
 
@@ -704,21 +751,8 @@ def _build(tree: dict) -> Config:
                 )
         conditions[cname] = cond
 
-    design_table = tree.get("design_space", {})
-    if not isinstance(design_table, dict):
-        raise ConfigError("design_space: expected a table of [low, high] bounds")
-    design_space = {}
-    for vname, bounds in design_table.items():
-        where = f"design_space.{vname}"
-        design_variable_path(vname)
-        if not isinstance(bounds, list) or len(bounds) != 2:
-            raise ConfigError(f"{where}: expected [low, high], got {bounds!r}")
-        lo, hi = (_number(f"{where}[{i}]", b) for i, b in enumerate(bounds))
-        if not lo < hi:
-            raise ConfigError(f"{where}: low must be < high, got [{lo:g}, {hi:g}]")
-        design_space[vname] = (lo, hi)
-
     _cross_checks(sections)
+    design_space = _design_space(tree)
     condition_space = _condition_space(tree["condition_space"]) if "condition_space" in tree else None
     ground = _ground(tree["ground"]) if "ground" in tree else Ground()
     dispersion = _dispersion(tree["dispersion"]) if "dispersion" in tree else None
@@ -780,6 +814,55 @@ def _dispersion(table: Any) -> Dispersion:
         else Marginal("fixed", {"value": float(_field(Condition, name).default)})
         for name in CONDITION_DIMENSIONS
     })
+
+
+def _design_space(tree: dict) -> dict[str, tuple[float, float]]:
+    """The [design_space] bounds: each a design variable (:func:`design_variable_path`), named
+    once, with bounds that its field accepts (a p0 below zero would fail every sample). The
+    checks across fields come when a DOE starts (:func:`check_design_bounds`): a config may
+    change the vehicle for one landing without fitting its design space to it."""
+    table = tree.get("design_space", {})
+    if not isinstance(table, dict):
+        raise ConfigError("design_space: expected a table of [low, high] bounds")
+    design_space, seen = {}, {}
+    for vname, bounds in table.items():
+        where = f"design_space.{vname}"
+        if isinstance(bounds, dict):  # design_space.damper.p0 = [...] read as a table
+            raise ConfigError(f'{where}: expected [low, high], got a table (write a dotted name in '
+                              f'quotes: "{vname}.{next(iter(bounds), "FIELD")}" = [low, high])')
+        path = design_variable_path(vname)
+        if path in seen:
+            raise ConfigError(f"{where}: the same variable as design_space.{seen[path]}")
+        seen[path] = vname
+        pair = _sequence(bounds)
+        if pair is None or len(pair) != 2:
+            raise ConfigError(f"{where}: expected [low, high], got {bounds!r}")
+        lo, hi = (_number(f"{where}[{i}]", b) for i, b in enumerate(pair))
+        if not lo < hi:
+            raise ConfigError(f"{where}: low must be < high, got [{lo:g}, {hi:g}]")
+        section, key, index = path
+        if index is None:
+            for which, value in (("low", lo), ("high", hi)):
+                try:
+                    _convert(f"{section}.{key}", value, _section_field(section, key))
+                except ConfigError as exc:
+                    raise ConfigError(f"{where}: the {which} bound is out of range ({exc})") from None
+        design_space[vname] = (lo, hi)
+        table[vname] = _plain(pair)
+    return design_space
+
+
+def check_design_bounds(cfg: Config) -> None:
+    """A ConfigError if a bound of [design_space], set alone in ``cfg``, makes a config that
+    fails a check across fields (a p0 below p_atm, a footpad inside the body): then a share of
+    a DOE's samples would fail for a reason found only in its store. Called before a DOE."""
+    for name, bounds in cfg.design_space.items():
+        for which, value in zip(("low", "high"), bounds):
+            try:
+                apply_design(cfg, {name: value})
+            except ConfigError as exc:
+                raise ConfigError(f"design_space.{name}: the {which} bound {value:g} makes an invalid "
+                                  f"config ({exc})") from None
 
 
 def _condition_space(table: Any) -> ConditionSpace:
