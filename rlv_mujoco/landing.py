@@ -14,6 +14,7 @@ import ctypes
 import functools
 import glob
 import math
+import numbers
 import os
 from array import array
 import threading
@@ -27,7 +28,7 @@ from scipy.spatial.transform import Rotation
 
 from . import forces, terrain
 from .config import Condition, Config
-from .errors import GeometryError, SimulationError
+from .errors import ConfigError, GeometryError, SimulationError
 from .geometry import geometry, pillar_length
 from .responses import response_keys
 from .vehicle import TIMESTEP, VehicleModel, build, quat_between
@@ -36,6 +37,7 @@ RESPONSE_KEYS = response_keys()  # the registry's order (rlv_mujoco.responses)
 _CALLBACK_LOCK = threading.Lock()
 _CHUNK = 250  # steps between checks for divergence
 ENERGY_ERROR_LIMIT = 0.05  # a run whose energy budget is off by more is reported, not trusted
+MAX_STEPS = 5_000_000  # steps of one landing (1000 s at the default timestep): its arrays fit in memory
 _DIST_MAX = 0.5  # m; pads farther from the ground than this are not resolved exactly
 # Against a height field MuJoCo keeps only the first few dozen prisms within distmax of the pad
 # (its contact-pair limit), so a large distmax there gives wrong, even positive, distances for a
@@ -106,7 +108,15 @@ def lock_hinge_angle(cfg: Config) -> float:
         return float(pillar_length(cfg, deployed + delta)) - target
 
     # Past the dead point the pillar lengthens as the shell turns outward.
-    return brentq(residual, -1e-6, 0.05, xtol=1e-14)
+    low, high = -1e-6, 0.05
+    if residual(low) * residual(high) > 0:  # the lock stop would have to give more than it can
+        raise ConfigError(
+            f"damper.p0: the air preload {cfg.damper.air_area * (cfg.damper.p0 - cfg.damper.p_atm):.4g} N "
+            f"would compress the lock stop (damper.stop_stiffness {cfg.damper.stop_stiffness:g} N/m) by "
+            f"{-forces.lock_equilibrium_stroke(cfg.damper):.4g} m, more than the deployed leg can sit at; "
+            "lower p0 or stiffen the stop"
+        )
+    return brentq(residual, low, high, xtol=1e-14)
 
 
 def _tilt_quat(pitch_deg: float, heading_deg: float) -> np.ndarray:
@@ -455,6 +465,14 @@ def rim_clearance(cfg: Config, cg: np.ndarray, axis: np.ndarray, normal: np.ndar
     return bottom @ normal - cfg.vehicle.radius * np.sqrt(np.clip(1.0 - along**2, 0.0, 1.0))
 
 
+def _check_seconds(name: str, value) -> None:
+    """An argument in seconds of the API: a programming error unless finite and > 0."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}: expected a number of seconds, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name}: must be a finite number of seconds > 0, got {value!r}")
+
+
 def simulate(
     cfg: Config,
     condition: str,
@@ -466,18 +484,31 @@ def simulate(
 ) -> LandingResult:
     """Simulate one landing of ``cfg`` in the named condition and report its responses.
 
+    ``timestep`` and ``duration`` (default: the condition's) are seconds, finite and > 0, the
+    duration at least one step and at most :data:`MAX_STEPS`: else a ValueError (a TypeError for
+    a non-number), or a ConfigError naming the condition's duration when that is the cause.
     ``native=False`` runs the force laws as Python callbacks (the reference the native ones are
     tested against) instead of the compiled ones.
     """
+    _check_seconds("timestep", timestep)
+    if duration is not None:
+        _check_seconds("duration", duration)
+    if not isinstance(condition, str):
+        raise TypeError(f"condition: expected a condition name, got {condition!r}")
     cond = cfg.condition(condition)
+    sim_time = float(duration if duration is not None else cond.duration)
+    steps = int(round(sim_time / timestep))
+    if not 1 <= steps <= MAX_STEPS:
+        what = "duration" if duration is not None else f"conditions.{condition}.duration"
+        reason = (f"{sim_time:g} s is shorter than one timestep ({timestep:g} s)" if steps < 1 else
+                  f"{sim_time:g} s takes {steps:.3g} steps of {timestep:g} s, more than {MAX_STEPS:.0e}")
+        raise (ValueError if duration is not None else ConfigError)(f"{what}: {reason}")
     geo = geometry(cfg)
     if not geo.valid:
         raise GeometryError(f"invalid leg topology: {geo.reason}")
     vm = build(cfg, cond, timestep)
     model = vm.model
     data = initial_state(vm, cfg, cond)
-    sim_time = float(duration if duration is not None else cond.duration)
-    steps = int(round(sim_time / timestep))
     # the strut's lock length is the deployed pillar length, from the geometry checked above
     stepper = (_NativeStepper if native else _Stepper)(vm, cfg, cond, steps, geo.l_max, hard_points=record)
     stepper.bind(data)
