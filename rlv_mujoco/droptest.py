@@ -6,16 +6,22 @@ Given measured curves, the comparison reports, per channel, the peak values, the
 errors of the simulation against the test; :func:`rlv_mujoco.report.plot_droptest` draws the
 overlay figure.
 
-Measured CSV: a header row, then one row per sample, SI units:
+Measured CSV: a header row, then one row per sample, SI units unless a column declares its
+unit in brackets (``time [ms]``, ``stroke_0 [mm]``, ``force_0 [kN]``, ``acceleration [g]``;
+:data:`COLUMN_UNITS` lists them):
 
-- ``time`` (s), strictly increasing; required. Its origin is free (see alignment below).
+- ``time`` (s), strictly increasing; required. Its origin is free (see alignment below). A
+  record must look like seconds of a drop test: spanning at most ``MAX_RECORD_SPAN`` (60 s)
+  and sampled every ``MAX_SAMPLE_STEP`` (0.05 s) or finer; else it is refused (milliseconds
+  read as seconds would shift the curves by minutes), with a hint to declare ``time [ms]``.
 - ``acceleration`` (m/s^2): the body's vertical acceleration, positive upward, without gravity:
   an accelerometer on the body reads its specific force a - g, and this is that reading less its
   1 g at rest, i.e. the kinematic acceleration d(v_z)/dt (-9.81 in free fall, 0 at rest). Its
   peak is the largest upward value (the deceleration at impact), as the paper reports it
   (test 13.48 m/s^2 at 0.225 s, simulation 9.63 m/s^2 at 0.195 s).
 - ``stroke_0`` .. ``stroke_3`` (m, compression positive) and ``force_0`` .. ``force_3`` (N, strut
-  force, compression positive) for legs 0..3; any subset.
+  force, compression positive) for legs 0..3; any subset. A channel that never changes (all
+  zero: a dead sensor) is refused: there is nothing to compare or align.
 
 Alignment: the test's clock does not start at release. ``align="xcorr"`` (default) estimates the
 shift that best lines up one channel (the first force channel, else acceleration, else stroke)
@@ -48,8 +54,17 @@ from .landing import LandingResult, simulate
 from .vehicle import TIMESTEP
 
 ALIGN_METHODS = ("xcorr", "contact", "none")
-_CHANNEL = re.compile(r"^(acceleration|stroke_(\d+)|force_(\d+))$")
 _UNITS = {"acceleration": "m/s^2", "stroke": "m", "force": "N"}
+# Units a CSV column may declare ("force_0 [kN]"), as factors to SI; the first is the default.
+COLUMN_UNITS = {
+    "time": {"s": 1.0, "ms": 1e-3},
+    "acceleration": {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665},
+    "stroke": {"m": 1.0, "mm": 1e-3},
+    "force": {"N": 1.0, "kN": 1e3},
+}
+MAX_RECORD_SPAN = 60.0  # s: a drop test record is seconds long, not minutes
+MAX_SAMPLE_STEP = 0.05  # s: an impact of about 0.1 s needs samples at least this close
+_HEADER_CELL = re.compile(r"^\s*([^\[\]]*?)\s*(?:\[([^\[\]]*)\])?\s*$")
 
 
 def channel_names(legs: int = 4) -> tuple[str, ...]:
@@ -74,18 +89,7 @@ def read_measured_csv(path: str | Path, legs: int = 4) -> dict[str, np.ndarray]:
     if not rows:
         raise RlvError(f"{path}: empty file (expected a header with time and channels)")
     header_line, header = rows[0]
-    names = [c.strip() for c in header]
-    known = channel_names(legs)
-    seen = set()
-    for name in names:
-        if name in seen:
-            raise RlvError(f"{path}: column {name!r} appears twice")
-        seen.add(name)
-        if name != "time" and name not in known:
-            raise RlvError(
-                f"{path}: unknown column {name!r} (expected time, acceleration, "
-                f"stroke_0..{legs - 1}, force_0..{legs - 1})"
-            )
+    names, scales = _header(path, header, legs)
     if "time" not in names:
         raise RlvError(f"{path}: no time column (columns: {', '.join(names)})")
     if len(names) < 2:
@@ -112,7 +116,47 @@ def read_measured_csv(path: str | Path, legs: int = 4) -> dict[str, np.ndarray]:
         raise RlvError(
             f"{path}: line {data[k][0]}: time {time[k]:g} does not increase (previous {time[k - 1]:g})"
         )
+    values *= scales
+    _check_record(path, names, values)
     return {name: values[:, j].copy() for j, name in enumerate(names)}
+
+
+def _header(path: Path, header: list[str], legs: int) -> tuple[list[str], np.ndarray]:
+    """The column names of a measured CSV, and each column's factor to SI units."""
+    names, scales = [], []
+    known = channel_names(legs)
+    for cell in header:
+        match = _HEADER_CELL.match(cell)
+        name, unit = (match.group(1), match.group(2)) if match else (cell.strip(), None)
+        if name in names:
+            raise RlvError(f"{path}: column {name!r} appears twice")
+        if name != "time" and name not in known:
+            raise RlvError(
+                f"{path}: unknown column {cell.strip()!r} (expected time, acceleration, "
+                f"stroke_0..{legs - 1}, force_0..{legs - 1}, each with an optional [unit])"
+            )
+        units = COLUMN_UNITS[name.split("_")[0]]
+        unit = next(iter(units)) if unit is None else unit.strip()
+        if unit not in units:
+            raise RlvError(f"{path}: column {cell.strip()!r}: unknown unit {unit!r} (known: {', '.join(units)})")
+        names.append(name)
+        scales.append(units[unit])
+    return names, np.array(scales)
+
+
+def _check_record(path: Path, names: list[str], values: np.ndarray) -> None:
+    """Refuse a record whose clock is not plausibly seconds, or a channel that never changes."""
+    time = values[:, names.index("time")]
+    span, step = float(time[-1] - time[0]), float(np.median(np.diff(time)))
+    if span > MAX_RECORD_SPAN or step > MAX_SAMPLE_STEP:
+        raise RlvError(
+            f"{path}: time spans {span:g} s sampled every {step:g} s: not a drop test in seconds "
+            f"(at most {MAX_RECORD_SPAN:g} s, every {MAX_SAMPLE_STEP:g} s or finer); "
+            "if the times are milliseconds, name the column 'time [ms]'"
+        )
+    for j, name in enumerate(names):
+        if name != "time" and np.ptp(values[:, j]) == 0:
+            raise RlvError(f"{path}: column {name} never changes (every value is {values[0, j]:g}): no signal")
 
 
 # --- simulated channels ----------------------------------------------------------------------
