@@ -203,7 +203,10 @@ def _stream(rr, path: Path, blueprint):
     """A recording stream writing to ``path`` with ``blueprint`` as its default layout; closed
     (flushed, the file complete) on leaving."""
     rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
-    rec.save(path, default_blueprint=blueprint)
+    try:
+        rec.save(path, default_blueprint=blueprint)
+    except RuntimeError as exc:  # rerun's own "Failed to create file" (checked before, rarely seen)
+        raise RlvError(f"cannot write {path}: {' '.join(str(exc).split())}") from None
     try:
         yield rec
     finally:

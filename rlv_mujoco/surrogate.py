@@ -29,7 +29,7 @@ from scipy.interpolate import RBFInterpolator
 from scipy.linalg import LinAlgError, LinAlgWarning
 from scipy.spatial import cKDTree
 
-from .errors import RlvError
+from .errors import RlvError, damaged_file, read_json
 from .numeric import check_bounds, finite_or_none, r2_score
 
 __all__ = [
@@ -682,19 +682,26 @@ class SurrogateSet:
         for p in (json_path, npz_path):
             if not p.is_file():
                 raise RlvError(f"{p}: surrogate file not found")
-        try:
-            document = json.loads(json_path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise RlvError(f"{json_path}: not valid JSON ({exc})") from None
+        document = read_json(json_path, "surrogate file")
         if not isinstance(document, dict) or document.get("format") != FILE_FORMAT:
             raise RlvError(f"{json_path}: not an rlv surrogate file")
         if document.get("version") != FILE_VERSION:
             raise RlvError(f"{json_path}: unsupported surrogate file version {document.get('version')!r}")
         try:
-            with np.load(npz_path, allow_pickle=False) as npz:
+            npz = np.load(npz_path, allow_pickle=False)
+        except (OSError, ValueError):  # not an NPZ (np.load takes other bytes for a pickle)
+            raise RlvError(f"{npz_path}: not a surrogate array file (.npz)") from None
+        try:
+            with npz:
                 arrays = {k: npz[k] for k in npz.files}
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, EOFError) as exc:
             raise RlvError(f"{npz_path}: cannot read the surrogate arrays ({exc})") from None
+        # a file edited or truncated by hand: a missing key or a wrong type, said in one line
+        with damaged_file(json_path, "surrogate file"):
+            return cls._from_document(document, arrays, json_path, npz_path)
+
+    @classmethod
+    def _from_document(cls, document: dict, arrays: dict, json_path: Path, npz_path: Path) -> "SurrogateSet":
         out = cls(min_samples=document["min_samples"], input_names=document["input_names"],
                   metadata=document.get("metadata"))
         out.n_features_in_ = int(document["n_features"])
