@@ -13,7 +13,7 @@ that started the process); everywhere a watchdog thread in each worker polls its
 ends the worker once the driver is gone (killed by SIGKILL, say). A driver leaving a pool on an
 exception (Ctrl-C, a failed task) terminates its workers at once instead of waiting for the
 tasks in flight, whose results nobody would read. A worker that dies (killed, out of memory)
-ends the batch with :class:`WorkerDied`, one line; what finished before it has been yielded.
+ends the batches with :class:`WorkerDied`, one line; what finished before it has been yielded.
 """
 
 from __future__ import annotations
@@ -241,7 +241,7 @@ def _map_on(pool: ProcessPoolExecutor, function, batches, args, workers: int):
                 yield index, future.result()
                 submit()
     except BrokenProcessPool:  # from a result, or from submit once the pool knows
-        raise WorkerDied(f"{WorkerDied.reason}; the work finished before it is kept") from None
+        raise WorkerDied(WorkerDied.reason) from None  # the caller says what it kept
     finally:
         for future in running:
             future.cancel()
