@@ -19,9 +19,9 @@ ends the batches with :class:`WorkerDied`, one line; what finished before it has
 from __future__ import annotations
 
 import ctypes
-import importlib
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
 import threading
@@ -92,27 +92,26 @@ def _die_with_parent(parent: int, from_main_thread: bool) -> None:
     threading.Thread(target=watch, name="rlv-parent-watchdog", daemon=True).start()
 
 
-def _reference(function: Callable | None) -> tuple[str, str] | None:
-    """A top-level function as (module, qualified name), to import in the worker when asked:
-    unpickling the function itself would import its module before the worker has set up."""
-    if function is None:
+def _pickled(prepare: Callable[[], None] | None) -> bytes | None:
+    """``prepare`` as pickle bytes, to unpickle in the worker once it has set up: unpickling the
+    function itself as the initializer's argument would import its module (MuJoCo, scipy: seconds)
+    before the worker could arrange to die with the driver. (Transport only, as multiprocessing
+    itself pickles; nothing is saved.)"""
+    if prepare is None:
         return None
-    module, qualname = getattr(function, "__module__", None), getattr(function, "__qualname__", "<")
-    if module is None or "<" in qualname:
-        raise TypeError(f"prepare: must be a top-level function, got {function!r}")
-    return module, qualname
+    try:
+        return pickle.dumps(prepare)
+    except (pickle.PicklingError, AttributeError, TypeError):
+        raise TypeError(f"prepare: must be picklable (a top-level function or a partial of one), got {prepare!r}") from None
 
 
-def _start_worker(prepare: tuple[str, str] | None, parent: int, from_main_thread: bool) -> None:
+def _start_worker(prepare: bytes | None, parent: int, from_main_thread: bool) -> None:
     # Ctrl-C reaches the whole process group: the driver handles it (and ends the workers);
     # a worker would only print a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent(parent, from_main_thread)  # first: prepare() may import for seconds
     if prepare is not None:
-        function = importlib.import_module(prepare[0])
-        for name in prepare[1].split("."):
-            function = getattr(function, name)
-        function()
+        pickle.loads(prepare)()
 
 
 def _ready() -> int:
@@ -128,7 +127,7 @@ def start_pool(workers: int, prepare: Callable[[], None] | None = None) -> Proce
     # Workers are started by this thread (in submit below): the death signal follows it.
     from_main_thread = threading.current_thread() is threading.main_thread()
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start_worker,
-                               initargs=(_reference(prepare), os.getpid(), from_main_thread))
+                               initargs=(_pickled(prepare), os.getpid(), from_main_thread))
     try:
         # Each submit spawns one more worker while none is idle: all of them start here, with
         # the environment set for them (a spawned process copies it when it starts).

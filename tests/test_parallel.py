@@ -75,7 +75,7 @@ def test_worker_count_is_capped_per_cpu():
         check_workers(max_workers() + 1, "--workers")
 
 
-def test_a_prepare_function_must_be_importable_in_the_worker():
-    with pytest.raises(TypeError, match="prepare: must be a top-level function"):
+def test_a_prepare_function_must_be_picklable():
+    with pytest.raises(TypeError, match="prepare: must be picklable"):
         with process_pool(2, lambda: None):
             pass
