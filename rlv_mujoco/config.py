@@ -420,10 +420,11 @@ def _dispersion_keys() -> list[KeyDoc]:
 def _design_space_keys() -> list[KeyDoc]:
     return [KeyDoc(
         name="NAME", value="[low, high]", unit="of the variable", default=None,
-        allowed="low < high",
+        allowed="low < high, both in the field's range",
         doc="Bounds of one design variable. NAME is a hard-point coordinate a_x, a_y, a_z, b_x, b_y, c_x, c_y "
             "(leg.a[0] ...), a number field of a section by its name (p0, orifice_comp, lower_mass, ...) or "
-            "written section.field (damper.p0).",
+            "written section.field (\"damper.p0\", in quotes), each named once. A DOE also checks that each "
+            "bound, set alone, passes the checks across fields (a p0 below p_atm would fail samples).",
     )]
 
 
