@@ -57,6 +57,10 @@ CASES = [
     ("sensitivity {doe} --plot {tmp}", 2, "it is a directory"),
     ("sensitivity {doe} --levels 2 --plot /proc/x.png", 2, "cannot write /proc/x.png"),
     ("reproduce {ref} --out {file} --quick", 2, "it is a file, not a directory"),
+    ("montecarlo {ref} --samples 4 --out {file}", 2, "it is a file, not a directory"),
+    ("montecarlo {ref} --samples 4 --plot {tmp}", 2, "it is a directory"),
+    ("montecarlo {ref} --samples 4 --worst /proc/w.toml", 2, "cannot write /proc/w.toml"),
+    ("worstcase {ref} --out {tmp}", 2, "it is a directory"),
     ("RERUN=on geometry {ref} --rrd /proc/x.rrd", 2, "cannot write /proc/x.rrd"),
     ("RERUN=on simulate {ref} -c cond1 --rrd /proc/x.rrd", 2, "cannot write /proc/x.rrd"),
     # text is printed as written: no rich markup eats brackets
@@ -67,7 +71,8 @@ CASES = [
     ("droptest {ref} --test {csv_lbf}", 2, "column 'force_0 [lbf]': unknown unit 'lbf'"),
     # values no run can take
     ("simulate {ref} -c cond1 --set conditions.cond1.duration=1e-5", 2, "shorter than one timestep"),
-    ("simulate {ref} -c cond1 --set damper.p0=1e12", 2, "damper.p0: the air preload"),
+    ("simulate {ref} -c cond1 --set damper.p0=1e12", 2, "damper.p0: must be in"),
+    ("simulate {ref} -c cond1 --set damper.stop_stiffness=1e3", 2, "damper.p0: the air preload 2.669e+04 N"),
     ("doe {ref} --samples 3 --out {tmp}/d3 --seed -1", 2, "--seed: must be >= 0, got -1"),
     ("conditions {ref} --seed -1", 2, "--seed: must be >= 0, got -1"),
     ("doe {ref} --samples 100000 --out {tmp}/d4", 2, "samples: a maximin plan holds at most 10000"),
@@ -77,6 +82,9 @@ CASES = [
     ("fit {doe} --seed -1", 2, "--seed: must be >= 0, got -1"),
     ("fit {doe} -j 1000", 2, "--workers: at most"),
     ("optimize {doe} --seed -1", 2, "--seed: must be >= 0, got -1"),
+    ("montecarlo {ref} --samples 4 --seed -1", 2, "--seed: must be >= 0, got -1"),
+    ("montecarlo {ref} --samples 4 -j 1000", 2, "--workers: at most"),
+    ("worstcase {ref} --seed -1", 2, "--seed: must be >= 0, got -1"),
     # [design_space] names design variables, within their fields' ranges
     ("geometry {nonexistent_variable}", 2, "design_space.damper.nonexistent: damper has no field"),
     ("geometry {ref} --set design_space.b_z=[0,0.1]", 2, "b_z cannot vary"),
