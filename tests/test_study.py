@@ -94,14 +94,21 @@ def test_swapped_input_names_are_refused(copy_a):
         StudyDir(copy_a).check_surrogates()
 
 
-@pytest.mark.parametrize("table", ["results", "samples"])
-def test_a_deleted_doe_row_is_noticed(copy_a, table):
+def test_a_deleted_doe_row_is_noticed(copy_a):
     before = StudyDir(copy_a).doe_digest()
     with sqlite3.connect(copy_a / DOE) as connection:
-        connection.execute(f"DELETE FROM {table} WHERE sample = 7")
+        connection.execute("DELETE FROM results WHERE sample = 7")
     assert StudyDir(copy_a).doe_digest() != before
     with pytest.raises(RlvError, match="other DOE contents"):
         StudyDir(copy_a).check_surrogates()
+
+
+def test_a_deleted_plan_row_is_a_damaged_store(copy_a):
+    with sqlite3.connect(copy_a / DOE) as connection:
+        connection.execute("DELETE FROM samples WHERE sample = 7")
+    for step in (StudyDir(copy_a).doe_digest, StudyDir(copy_a).check_surrogates):
+        with pytest.raises(RlvError, match=r"damaged DOE store \(the plan has 29 of its 30 samples\)"):
+            step()
 
 
 def test_timings_do_not_change_the_doe_digest(copy_a):
