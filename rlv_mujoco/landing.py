@@ -473,6 +473,24 @@ def _check_seconds(name: str, value) -> None:
         raise ValueError(f"{name}: must be a finite number of seconds > 0, got {value!r}")
 
 
+def _run_length(cfg: Config, condition: str, timestep, duration) -> tuple[Condition, float, int]:
+    """The condition, the simulated seconds and the steps of a landing, its arguments checked."""
+    _check_seconds("timestep", timestep)
+    if duration is not None:
+        _check_seconds("duration", duration)
+    if not isinstance(condition, str):
+        raise TypeError(f"condition: expected a condition name, got {condition!r}")
+    cond = cfg.condition(condition)
+    sim_time = float(duration if duration is not None else cond.duration)
+    steps = int(round(sim_time / timestep))
+    if not 1 <= steps <= MAX_STEPS:
+        what = "duration" if duration is not None else f"conditions.{condition}.duration"
+        reason = (f"{sim_time:g} s is shorter than one timestep ({timestep:g} s)" if steps < 1 else
+                  f"{sim_time:g} s takes {steps:.3g} steps of {timestep:g} s, more than {MAX_STEPS:.0e}")
+        raise (ValueError if duration is not None else ConfigError)(f"{what}: {reason}")
+    return cond, sim_time, steps
+
+
 def simulate(
     cfg: Config,
     condition: str,
@@ -490,19 +508,7 @@ def simulate(
     ``native=False`` runs the force laws as Python callbacks (the reference the native ones are
     tested against) instead of the compiled ones.
     """
-    _check_seconds("timestep", timestep)
-    if duration is not None:
-        _check_seconds("duration", duration)
-    if not isinstance(condition, str):
-        raise TypeError(f"condition: expected a condition name, got {condition!r}")
-    cond = cfg.condition(condition)
-    sim_time = float(duration if duration is not None else cond.duration)
-    steps = int(round(sim_time / timestep))
-    if not 1 <= steps <= MAX_STEPS:
-        what = "duration" if duration is not None else f"conditions.{condition}.duration"
-        reason = (f"{sim_time:g} s is shorter than one timestep ({timestep:g} s)" if steps < 1 else
-                  f"{sim_time:g} s takes {steps:.3g} steps of {timestep:g} s, more than {MAX_STEPS:.0e}")
-        raise (ValueError if duration is not None else ConfigError)(f"{what}: {reason}")
+    cond, sim_time, steps = _run_length(cfg, condition, timestep, duration)
     geo = geometry(cfg)
     if not geo.valid:
         raise GeometryError(f"invalid leg topology: {geo.reason}")

@@ -9,9 +9,9 @@ or a Dask cluster, results in a resumable SQLite store, and main-effect sensitiv
 from __future__ import annotations
 
 import time
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 from ..config import Config, check_design_bounds
 from ..errors import ConfigError, RlvError, whole_number
@@ -121,14 +121,9 @@ def run_doe(
         if scheduler is None:
             if tasks:
                 start_pool()
-            try:
+            with _saying_what_is_stored(store, conditions, samples):
                 evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, workers=n_workers, pool=pool,
                                           batch_size=batch_size, progress=progress, done=finished, total=samples)
-            except WorkerDied:
-                done = store.done()
-                stored = sum(all((i, c) in done for c in conditions) for i in range(samples))
-                raise WorkerDied(f"{WorkerDied.reason}; {stored} of {samples} samples are stored in "
-                                 f"{store.out_dir}: run the same command again to resume") from None
         else:
             with dask_client(scheduler, workers) as client:
                 evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, workers=n_workers,
@@ -154,10 +149,21 @@ def run_doe(
         }
 
 
+@contextmanager
+def _saying_what_is_stored(store: DoeStore, conditions: list[str], samples: int) -> Iterator[None]:
+    """A dead worker's one line, with how many samples the store holds and how to go on."""
+    try:
+        yield
+    except WorkerDied:
+        done = store.done()
+        stored = sum(all((i, c) in done for c in conditions) for i in range(samples))
+        raise WorkerDied(f"{WorkerDied.reason}; {stored} of {samples} samples are stored in "
+                         f"{store.out_dir}: run the same command again to resume") from None
+
+
 def _check_request(cfg: Config, samples: int, conditions: Sequence[str] | str | None) -> list[str]:
-    """The conditions to simulate, after checking the request (ConfigError naming the field)."""
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
-        raise ConfigError(f"samples: must be a whole number >= 2, got {samples!r}")
+    """The conditions to simulate, after checking the request (ConfigError naming the field);
+    ``samples`` has passed check_plan_size."""
     if not cfg.design_space:
         raise ConfigError("design_space: no design variables to sample")
     check_design_bounds(cfg)
