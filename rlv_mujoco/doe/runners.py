@@ -174,9 +174,13 @@ def rich_progress(description: str = "DOE samples", console: Any = None) -> Iter
 
     def update(done: int, total: int) -> None:
         if "task" not in state:  # start at the resumed count, so the rate counts new work only
+            bar.start()  # on the first count: a run refused before its work shows no bar
             state["task"] = bar.add_task(description, total=total, completed=done)
         else:
             bar.update(state["task"], completed=done, total=total)
 
-    with bar:
+    try:
         yield update
+    finally:
+        if "task" in state:
+            bar.stop()
