@@ -1,5 +1,8 @@
 """Force laws of docs/model.md: the oleo-pneumatic damper, STEP, IMPACT and the friction law.
 
+Friction below the static transition speed is a stick state (:func:`stick_slip_friction`), not
+the paper's STEP ramp through zero: docs/friction.md says why.
+
 Pure and vectorised over numpy arrays (one value per leg, or whole trajectories); they know
 nothing of MuJoCo. Compression positive: a positive strut force pushes A and C apart.
 """
@@ -143,6 +146,50 @@ def friction_force(tangential_velocity, normal_force, c: Contact, scale: float =
     return factor[..., None] * vt
 
 
+def slip_friction_coefficient(slip_speed, c: Contact, scale: float = 1.0):
+    """Friction coefficient while the contact slips: mu_static up to v_static, then the paper's
+    STEP down to mu_dynamic at v_dynamic, mu_dynamic beyond (times ``scale``).
+
+    Above v_static it is :func:`friction_coefficient`; below it the paper's ramp through zero is
+    replaced by the stick state of :func:`stick_slip_friction`, which needs no slip to hold.
+    """
+    s = np.asarray(slip_speed, float)
+    mid = step(s, c.v_static, c.mu_static, c.v_dynamic, c.mu_dynamic)
+    return scale * np.where(s <= c.v_static, c.mu_static, np.where(s < c.v_dynamic, mid, c.mu_dynamic))
+
+
+STICK_DAMPING_RATIO = 0.5  # of the stick spring on the footpad's lower mass
+
+
+def stick_damping(stiffness: float, pad_mass: float) -> float:
+    """Damping (N s/m) of the stick spring: STICK_DAMPING_RATIO of critical on the footpad mass,
+    so a stuck pad does not ring (docs/friction.md)."""
+    return 2.0 * STICK_DAMPING_RATIO * math.sqrt(stiffness * pad_mass)
+
+
+def stick_slip_friction(bristle, slip_velocity, normal_force, mu_static: float, mu_slip, stiffness: float,
+                        damping: float):
+    """Tangential force of the stick state (a reset integrator), rows of vectors; returns
+    ``(force, bristle)``.
+
+    ``bristle`` is the tangential deflection (m) of the contact from where it stuck, already moved
+    with the contact over the last step. The trial force -stiffness*bristle - damping*v_t holds the
+    contact while it stays within mu_static*F_n; beyond that the contact slips with
+    mu_slip*F_n along the trial force, and the bristle is reset to the deflection whose spring
+    force alone is that friction force (Haessig and Friedland, J. Dyn. Sys. Meas. Control 113,
+    1991: the "reset integrator" model).
+    """
+    d = np.asarray(bristle, float)
+    v = np.asarray(slip_velocity, float)
+    normal = np.asarray(normal_force, float)
+    trial = -stiffness * d - damping * v
+    size = np.linalg.norm(trial, axis=-1)
+    slips = size > mu_static * normal
+    scale = np.where(slips, np.asarray(mu_slip, float) * normal / np.where(slips, size, 1.0), 1.0)
+    force = scale[..., None] * trial
+    return force, np.where(slips[..., None], -force / stiffness, d)
+
+
 # --- scalar forms for the stepping loop -------------------------------------------------------
 # The simulation evaluates the laws once per leg per step (5000 steps a landing), where numpy's
 # per-call overhead on four-element arrays would cost more than MuJoCo's whole step. These are the
@@ -186,7 +233,11 @@ def scalar_damper_law(d: Damper):
 
 
 def scalar_contact_law(c: Contact, scale: float = 1.0):
-    """``law(penetration, rate, slip_speed) -> (normal force, friction coefficient)``, q > 0."""
+    """``law(penetration, rate, slip_speed) -> (normal force, slip friction coefficient)``, q > 0.
+
+    The coefficient is :func:`slip_friction_coefficient`'s: the stepping loop applies it only
+    when the stick state lets go (:func:`scalar_stick_slip`).
+    """
     k, e, c_max, depth = c.stiffness, c.exponent, c.damping, c.depth
     mu_s, mu_d, v_s, v_d = c.mu_static * scale, c.mu_dynamic * scale, c.v_static, c.v_dynamic
 
@@ -198,8 +249,7 @@ def scalar_contact_law(c: Contact, scale: float = 1.0):
         if normal < 0.0:
             normal = 0.0
         if slip <= v_s:
-            u = (slip + v_s) / (2.0 * v_s)
-            mu = -(mu_s - 2.0 * mu_s * u * u * (3.0 - 2.0 * u))
+            mu = mu_s
         elif slip < v_d:
             u = (slip - v_s) / (v_d - v_s)
             mu = mu_s + (mu_d - mu_s) * u * u * (3.0 - 2.0 * u)
@@ -208,3 +258,17 @@ def scalar_contact_law(c: Contact, scale: float = 1.0):
         return normal, mu
 
     return law
+
+
+def scalar_stick_slip(bristle: list[float], vt: tuple[float, float, float], normal: float, mu_static: float,
+                      mu_slip: float, stiffness: float, damping: float) -> tuple[float, float, float]:
+    """:func:`stick_slip_friction` for one contact: returns the force, resets ``bristle`` in place."""
+    fx = -stiffness * bristle[0] - damping * vt[0]
+    fy = -stiffness * bristle[1] - damping * vt[1]
+    fz = -stiffness * bristle[2] - damping * vt[2]
+    size = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if size > mu_static * normal:
+        ratio = mu_slip * normal / size
+        fx, fy, fz = ratio * fx, ratio * fy, ratio * fz
+        bristle[0], bristle[1], bristle[2] = -fx / stiffness, -fy / stiffness, -fz / stiffness
+    return fx, fy, fz

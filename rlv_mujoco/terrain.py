@@ -5,8 +5,11 @@ along y, column c along x, as MuJoCo's hfield stores it. It comes from an NPY fi
 from a seed (:func:`generate_roughness`). :func:`add_hfield_ground` puts it in an MjSpec as the
 ground geom; :meth:`HeightMap.height` gives the height at any (x, y) on MuJoCo's own surface: each
 grid cell is split into two triangles along its (r, c)-(r+1, c+1) diagonal and the surface is
-linear on each (checked against ``mj_geomDistance`` in tests/test_terrain.py), so clearances
-measured here agree with the contact that the pads feel.
+linear on each (checked against ``mj_geomDistance`` in tests/test_terrain.py). The footpads and
+the hull feel that surface through :class:`TerrainGrid`: the signed distance of a point to the
+triangulated surface, worked out here rather than by MuJoCo's collision (which keeps only the
+first few dozen prisms under a pad, so cells finer than about a sixth of the pad lost the deepest
+one); native/laws.c runs the same search.
 """
 
 from __future__ import annotations
@@ -230,3 +233,136 @@ def rim_points(cfg: Config, qpos: np.ndarray, count: int = RIM_POINTS) -> np.nda
 def rim_clearance_on_terrain(cfg: Config, qpos: np.ndarray, terrain: PlacedHeightMap) -> np.ndarray:
     """Smallest height of the rim above the terrain (n,), over RIM_POINTS points of the rim."""
     return terrain.height_above(rim_points(cfg, qpos)).min(axis=1)
+
+
+# --- distance to the triangulated surface (the contact law's ground) ------------------------------
+
+
+def _closest_on_triangle(p, a, b, c):
+    """Closest point to p on triangle abc (Ericson, Real-Time Collision Detection, 5.1.5)."""
+    abx, aby, abz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    acx, acy, acz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+    apx, apy, apz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return a
+    bpx, bpy, bpz = p[0] - b[0], p[1] - b[1], p[2] - b[2]
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return b
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return (a[0] + v * abx, a[1] + v * aby, a[2] + v * abz)
+    cpx, cpy, cpz = p[0] - c[0], p[1] - c[1], p[2] - c[2]
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return c
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return (a[0] + w * acx, a[1] + w * acy, a[2] + w * acz)
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return (b[0] + w * (c[0] - b[0]), b[1] + w * (c[1] - b[1]), b[2] + w * (c[2] - b[2]))
+    denom = 1.0 / (va + vb + vc)
+    v, w = vb * denom, vc * denom
+    return (a[0] + abx * v + acx * w, a[1] + aby * v + acy * w, a[2] + abz * v + acz * w)
+
+
+def _unit_normal(a, b, c) -> tuple[float, float, float]:
+    ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    vx, vy, vz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    return nx / norm, ny / norm, nz / norm
+
+
+class TerrainGrid:
+    """A height map as the contact law sees it, in the map's own frame (z up), scalar and exact.
+
+    The same search as native/laws.c (rlv_surface_distance), operation for operation, so that the
+    Python callbacks and the native ones give the same trajectory.
+    """
+
+    def __init__(self, hmap: HeightMap):
+        self.heights = hmap.heights.tolist()  # nested lists: scalar indexing without numpy's cost
+        self.nrow, self.ncol = hmap.shape
+        self.half_x, self.half_y = float(hmap.half_x), float(hmap.half_y)
+        self.dx = 2.0 * self.half_x / (self.ncol - 1)
+        self.dy = 2.0 * self.half_y / (self.nrow - 1)
+        self.h_max = float(hmap.heights.max())
+
+    def _cell(self, x: float, y: float) -> tuple[int, int, float, float]:
+        gx = (x + self.half_x) / (2.0 * self.half_x) * (self.ncol - 1)
+        gy = (y + self.half_y) / (2.0 * self.half_y) * (self.nrow - 1)
+        gx = min(max(gx, 0.0), self.ncol - 1.0)
+        gy = min(max(gy, 0.0), self.nrow - 1.0)
+        c = min(int(math.floor(gx)), self.ncol - 2)
+        r = min(int(math.floor(gy)), self.nrow - 2)
+        return r, c, gx - c, gy - r
+
+    def _index(self, value: float, half: float, spacing: float, cells: int) -> int:
+        return min(max(int(math.floor((value + half) / spacing)), 0), cells - 2)
+
+    def distance(self, px: float, py: float, pz: float, reach: float) -> tuple[float, tuple[float, float, float]]:
+        """Signed distance from (px, py, pz) to the surface (negative below it) and the outward
+        unit normal there: exact wherever the distance is below ``reach``; farther away, an upper
+        bound (the height above the surface). Outside the map the surface keeps its edge height.
+        """
+        H = self.heights
+        r, c, u, v = self._cell(px, py)
+        h00, h01, h10, h11 = H[r][c], H[r][c + 1], H[r + 1][c], H[r + 1][c + 1]
+        if u >= v:
+            h = h00 + (h01 - h00) * u + (h11 - h01) * v
+        else:
+            h = h00 + (h11 - h10) * u + (h10 - h00) * v
+        g0 = pz - h
+        if pz - reach > self.h_max:
+            return g0, (0.0, 0.0, 1.0)
+        rho = min(g0, reach) if g0 >= 0.0 else -g0
+        dx, dy, hx, hy = self.dx, self.dy, self.half_x, self.half_y
+        c0, c1 = self._index(px - rho, hx, dx, self.ncol), self._index(px + rho, hx, dx, self.ncol)
+        r0, r1 = self._index(py - rho, hy, dy, self.nrow), self._index(py + rho, hy, dy, self.nrow)
+        p = (px, py, pz)
+        best, nearest, face = g0 * g0, (px, py, h), None
+        for row in range(r0, r1 + 1):
+            y0 = -hy + row * dy
+            y1 = y0 + dy
+            gap_y = max(y0 - py, py - y1, 0.0)
+            for col in range(c0, c1 + 1):
+                x0 = -hx + col * dx
+                x1 = x0 + dx
+                gap_x = max(x0 - px, px - x1, 0.0)
+                za, zb, zc, zd = H[row][col], H[row][col + 1], H[row + 1][col + 1], H[row + 1][col]
+                gap_z = max(min(za, zb, zc, zd) - pz, pz - max(za, zb, zc, zd), 0.0)
+                if gap_x * gap_x + gap_y * gap_y + gap_z * gap_z >= best:
+                    continue  # the cell's box is no nearer than the best point so far
+                a, b, cc, d = (x0, y0, za), (x1, y0, zb), (x1, y1, zc), (x0, y1, zd)
+                for tri in ((a, b, cc), (a, cc, d)):
+                    q = _closest_on_triangle(p, *tri)
+                    ex, ey, ez = px - q[0], py - q[1], pz - q[2]
+                    d2 = ex * ex + ey * ey + ez * ez
+                    if d2 < best:
+                        best, nearest, face = d2, q, tri
+        dist = math.sqrt(best)
+        if dist > 1e-12:
+            sign = 1.0 if g0 >= 0.0 else -1.0
+            normal = (sign * (px - nearest[0]) / dist, sign * (py - nearest[1]) / dist, sign * (pz - nearest[2]) / dist)
+        elif face is not None:
+            normal = _unit_normal(*face)
+        else:
+            normal = self._face_normal(r, c, u >= v)
+        return (dist if g0 >= 0.0 else -dist), normal
+
+    def _face_normal(self, r: int, c: int, lower: bool) -> tuple[float, float, float]:
+        H = self.heights
+        x0, y0 = -self.half_x + c * self.dx, -self.half_y + r * self.dy
+        a, cc = (x0, y0, H[r][c]), (x0 + self.dx, y0 + self.dy, H[r + 1][c + 1])
+        if lower:
+            return _unit_normal(a, (x0 + self.dx, y0, H[r][c + 1]), cc)
+        return _unit_normal(a, cc, (x0, y0 + self.dy, H[r + 1][c]))

@@ -100,4 +100,49 @@ def test_scalar_contact_matches_vectorised(reference_cfg, q, rate, slip):
     c = reference_cfg.contact
     normal, mu = forces.scalar_contact_law(c, 0.8)(q, rate, slip)
     assert normal == pytest.approx(float(forces.impact_normal_force(q, rate, c)), rel=1e-12, abs=1e-9)
-    assert mu == pytest.approx(float(forces.friction_coefficient(slip, c, 0.8)), rel=1e-12, abs=1e-12)
+    assert mu == pytest.approx(float(forces.slip_friction_coefficient(slip, c, 0.8)), rel=1e-12, abs=1e-12)
+
+
+def test_slip_friction_coefficient(reference_cfg):
+    c = reference_cfg.contact
+    mu = lambda s: float(forces.slip_friction_coefficient(s, c))  # noqa: E731
+    assert mu(0.0) == mu(0.03) == mu(0.05) == pytest.approx(0.6)  # static level while slipping slowly
+    assert mu(0.075) == pytest.approx(0.55)  # the paper's STEP from v_static on
+    assert mu(0.2) == pytest.approx(0.5)
+    assert float(forces.slip_friction_coefficient(0.0, c, 3.0)) == pytest.approx(1.8)
+
+
+def test_stick_slip_hand_values():
+    k, c_t, mu_s = 1e8, 7e4, 0.6
+    # Stuck: 1 mm deflection and 0.01 m/s: -1e5 - 700 N along x, within 0.6 * 2e5 N; bristle kept.
+    force, bristle = forces.stick_slip_friction([[1e-3, 0.0, 0.0]], [[0.01, 0.0, 0.0]], [2e5], mu_s, [0.55], k, c_t)
+    np.testing.assert_allclose(force, [[-100700.0, 0.0, 0.0]])
+    np.testing.assert_allclose(bristle, [[1e-3, 0.0, 0.0]])
+    # The same with 1e5 N of normal force: 100.7 kN > 60 kN, it slips at 0.55 * 1e5 along the trial
+    # force, and the bristle resets to the deflection that carries it: 55 kN / 1e8 N/m.
+    force, bristle = forces.stick_slip_friction([[1e-3, 0.0, 0.0]], [[0.01, 0.0, 0.0]], [1e5], mu_s, [0.55], k, c_t)
+    np.testing.assert_allclose(force, [[-55000.0, 0.0, 0.0]])
+    np.testing.assert_allclose(bristle, [[5.5e-4, 0.0, 0.0]])
+    # In 2D: trial (-3, -4) kN against a cap of 0.6 * 5 kN = 3 kN: 0.5 * 5 kN along (-0.6, -0.8).
+    force, _ = forces.stick_slip_friction([[3e-5, 4e-5, 0.0]], [[0.0, 0.0, 0.0]], [5e3], mu_s, [0.5], k, c_t)
+    np.testing.assert_allclose(force, [[-1500.0, -2000.0, 0.0]])
+    # Nothing pressing: no friction, whatever the deflection.
+    force, bristle = forces.stick_slip_friction([[1e-3, 0.0, 0.0]], [[1.0, 0.0, 0.0]], [0.0], mu_s, [0.5], k, c_t)
+    assert np.all(force == 0.0) and np.all(bristle == 0.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(dx=st.floats(-1e-3, 1e-3), dy=st.floats(-1e-3, 1e-3), vx=st.floats(-1.0, 1.0), vy=st.floats(-1.0, 1.0),
+       normal=st.floats(0.0, 1e5), mu=st.floats(0.3, 0.6))
+def test_scalar_stick_slip_matches_vectorised(dx, dy, vx, vy, normal, mu):
+    bristle = [dx, dy, 0.0]
+    force = forces.scalar_stick_slip(bristle, (vx, vy, 0.0), normal, 0.6, mu, 1e8, 7e4)
+    expected, expected_bristle = forces.stick_slip_friction([[dx, dy, 0.0]], [[vx, vy, 0.0]], [normal], 0.6, [mu], 1e8, 7e4)
+    np.testing.assert_allclose(force, expected[0], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(bristle, expected_bristle[0], rtol=1e-12, atol=1e-15)
+    assert math.hypot(*force) <= 0.6 * normal * (1 + 1e-12) + 1e-9  # never beyond the static cap
+
+
+def test_stick_damping_is_half_critical():
+    # 0.5 * 2 sqrt(1e8 * 50)
+    assert forces.stick_damping(1e8, 50.0) == pytest.approx(70710.678, rel=1e-6)

@@ -1,0 +1,63 @@
+"""Has a landed vehicle settled, or can it still tip? Pure geometry and mechanics, no MuJoCo.
+
+A landing is judged settled when whatever motion it has left cannot tip it: it stands on at least
+three footpads, the plumb line through its centre of mass passes inside their support polygon,
+and its kinetic energy is a small fraction of the energy stability margin, the least work that
+lifting the centre of mass over an edge of that polygon takes (Messuri and Klein, "Automatic body
+regulation for maintaining stability of a legged vehicle during rough-terrain locomotion", IEEE
+J. Robotics and Automation 1(3), 1985). docs/landing_verdict.md gives the whole rule.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+UP = np.array([0.0, 0.0, 1.0])  # world up: gravity acts along -z
+
+
+def support_polygon(points) -> np.ndarray | None:
+    """Indices of the contact points (k, 3) on the convex hull of their horizontal projections,
+    in counter-clockwise order; None when they do not span an area (fewer than three, or in line)."""
+    points = np.asarray(points, float)
+    if len(points) < 3:
+        return None
+    try:
+        hull = ConvexHull(points[:, :2])
+    except QhullError:  # collinear or coincident: no area to stand on
+        return None
+    return hull.vertices
+
+
+def energy_stability_margin(points, cg, weight: float) -> float:
+    """Least work (J) that tips a rigid vehicle of ``weight`` (N) with its centre of mass at ``cg``
+    over an edge of the support polygon of the contact ``points`` (k, 3, world, z up).
+
+    Turning about the edge line through p with direction e, the centre of mass rises until it
+    lies in the vertical plane of the edge: by |r_perp| sqrt(1 - e_z^2) - r_perp.z, with r_perp the
+    part of cg - p normal to e. 0 when the plumb line through cg misses the polygon, or there is
+    no polygon: the vehicle is already tipping.
+    """
+    points, cg = np.asarray(points, float), np.asarray(cg, float)
+    order = support_polygon(points)
+    if order is None:
+        return 0.0
+    ring = points[order]
+    edges = np.roll(ring, -1, axis=0) - ring
+    offset = cg - ring
+    # Counter-clockwise ring: the centre of mass is inside if it is left of every edge.
+    if np.any(edges[:, 0] * offset[:, 1] - edges[:, 1] * offset[:, 0] <= 0.0):
+        return 0.0
+    e = edges / np.linalg.norm(edges, axis=1, keepdims=True)
+    r_perp = offset - np.sum(offset * e, axis=1, keepdims=True) * e
+    rise = np.linalg.norm(r_perp, axis=1) * np.sqrt(np.clip(1.0 - e[:, 2] ** 2, 0.0, 1.0)) - r_perp[:, 2]
+    return float(weight * max(rise.min(), 0.0))
+
+
+def rigid_kinetic_energy(qvel, mass: float, inertia) -> np.ndarray:
+    """Kinetic energy (J) of a rigid body from free-joint velocities (n, >= 6): linear velocity of
+    the centre of mass in the world, angular velocity in the body's principal frame."""
+    qvel = np.asarray(qvel, float)
+    linear = np.sum(qvel[:, 0:3] ** 2, axis=1)
+    angular = qvel[:, 3:6] ** 2 @ np.asarray(inertia, float)
+    return 0.5 * (mass * linear + angular)
