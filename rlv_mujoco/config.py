@@ -590,7 +590,13 @@ def config_from_dict(raw: Mapping[str, Any], overrides: Mapping[str, Any] | None
     tree = copy.deepcopy(dict(raw))
     for key, value in (overrides or {}).items():
         _set_path(tree, key, value)
-    return _build(tree)
+    cfg = _build(tree)
+    # The config's own design must land on its legs; a design applied on top of it
+    # (apply_design: a DOE sample) is judged by its geometry instead and counted invalid there.
+    problem = footpad_reach_problem(cfg.leg)
+    if problem:
+        raise ConfigError(problem)
+    return cfg
 
 
 def with_overrides(cfg: Config, overrides: Mapping[str, Any]) -> Config:
@@ -729,8 +735,6 @@ def _build(tree: dict) -> Config:
         if name not in tree:
             raise ConfigError(f"{name}: missing table")
         sections[name] = _section(name, cls, tree[name])
-    if sections["vehicle"].legs != 4:
-        raise ConfigError(f"vehicle.legs: only four-leg vehicles are modelled, got {sections['vehicle'].legs}")
 
     conditions_table = tree.get("conditions", {})
     if not isinstance(conditions_table, dict):
@@ -950,3 +954,18 @@ def _cross_checks(s: dict) -> None:
         )
     if leg.c[0] <= v.radius:
         raise ConfigError(f"leg.c[0]: the footpad must lie outside the body radius {v.radius:g} m")
+
+
+def footpad_reach_message(lowest: float) -> str:
+    """The one-line reason for a deployed footpad whose lowest point (c_y - pad_radius, paper
+    frame) is not below the vehicle bottom y = 0: the body would land before its legs."""
+    return (
+        f"leg.c[1]: the deployed footpad must reach below the vehicle bottom (y = 0): its lowest "
+        f"point c_y - pad_radius = {lowest:.4g} m"
+    )
+
+
+def footpad_reach_problem(leg: Leg) -> str:
+    """Why the deployed footpads do not reach below the vehicle bottom ("" when they do)."""
+    lowest = leg.c[1] - leg.pad_radius
+    return "" if lowest < 0.0 else footpad_reach_message(lowest)

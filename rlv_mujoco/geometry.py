@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .config import Config, design_variable_path
+from .config import Config, design_variable_path, footpad_reach_message
 
 
 @dataclass(frozen=True)
@@ -97,6 +97,7 @@ _REASONS = (
     lambda k, i: ("turning from stowed E to deployed C the shell must pass the dead point D "
                   f"(BA' at {k['alpha_deg'][i]:.2f} deg must lie between BE at 0 and BC at "
                   f"{k['deploy_angle_deg'][i]:.2f} deg)"),
+    lambda k, i: footpad_reach_message(float(k["footpad_lowest"][i])),
 )
 
 
@@ -122,14 +123,16 @@ def hard_points(cfg: Config, names: Sequence[str] = (), X=None) -> tuple[np.ndar
 
 
 def kinematics(a3: np.ndarray, b3: np.ndarray, c3: np.ndarray, sleeve,
-               rounding: str = "landing") -> dict[str, np.ndarray]:
+               rounding: str = "landing", pad_radius: float | None = None) -> dict[str, np.ndarray]:
     """The deploy/retract kinematics of n legs at once (docs/model.md, "Deploy and retract"): hard points
     A, B, C (n, 3) and the sleeve (cap and lock lengths). Every entry is an (n,) array, D and E
     (n, 3): the lengths, angles and margin, ``violations`` (n, 5), each column <= 0 when its
     topology condition holds (the hinge gap is not zero, the shell outreaches it, the shell
     turns outward, the dead point lies between stowed and deployed), ``topology`` their
     maximum (a continuous distance from validity, so that a search can move back toward it)
-    and ``valid`` (topology < 0). ``rounding``: one of :data:`ROUNDINGS` (module docstring)."""
+    and ``valid`` (topology < 0). With ``pad_radius`` a sixth column: the deployed footpad's
+    lowest point c_y - pad_radius must lie below the vehicle bottom (``footpad_lowest``), or the
+    body lands before its legs. ``rounding``: one of :data:`ROUNDINGS` (module docstring)."""
     if rounding not in ROUNDINGS:
         raise ValueError(f"rounding: expected one of {ROUNDINGS}, got {rounding!r}")
     landing = rounding == "landing"
@@ -141,8 +144,9 @@ def kinematics(a3: np.ndarray, b3: np.ndarray, c3: np.ndarray, sleeve,
     hinge_gap = np.hypot(to_a[:, 0], to_a[:, 1])  # |A' - B|
     angle_c = atan2(shell[:, 0], shell[:, 1])  # from the +y axis, turning toward +x (outward)
     angle_d = np.where(hinge_gap > 0, atan2(to_a[:, 0], to_a[:, 1]), 0.0)
-    violations = np.column_stack([1e-9 - hinge_gap, hinge_gap - shell_length, -angle_c, -angle_d,
-                                  angle_d - angle_c])
+    columns = [1e-9 - hinge_gap, hinge_gap - shell_length, -angle_c, -angle_d, angle_d - angle_c]
+    footpad_lowest = c3[:, 1] - (0.0 if pad_radius is None else pad_radius)
+    violations = np.column_stack(columns + ([footpad_lowest] if pad_radius is not None else []))
     topology = np.max(violations, axis=1)
     gap = np.where(hinge_gap > 0, hinge_gap, 1.0)[:, None]  # no lever (invalid): D on B
     reach = shell_length[:, None] * to_a / gap if landing else (shell_length[:, None] / gap) * to_a
@@ -159,7 +163,7 @@ def kinematics(a3: np.ndarray, b3: np.ndarray, c3: np.ndarray, sleeve,
         "sleeve_length": sleeve_length, "retracted_length": retracted_length,
         "margin": l_min - retracted_length, "valid": topology < 0, "topology": topology,
         "violations": violations, "shell_length": shell_length, "hinge_gap": hinge_gap,
-        "deploy_angle_deg": np.degrees(angle_c), "D": d3, "E": e3,
+        "deploy_angle_deg": np.degrees(angle_c), "D": d3, "E": e3, "footpad_lowest": footpad_lowest,
     }
 
 
@@ -167,7 +171,7 @@ def geometry_batch(cfg: Config, names: Sequence[str], X, rounding: str = "landin
     """alpha_deg, l_max, margin, valid and topology (:func:`kinematics`) for each row of X
     (n, len(names)) of design variables in physical units; hard points not among ``names`` keep
     the config's values. alpha and margin of invalid rows are NaN."""
-    k = kinematics(*hard_points(cfg, names, X), cfg.sleeve, rounding)
+    k = kinematics(*hard_points(cfg, names, X), cfg.sleeve, rounding, cfg.leg.pad_radius)
     return {"alpha_deg": np.where(k["valid"], k["alpha_deg"], np.nan), "l_max": k["l_max"],
             "margin": np.where(k["valid"], k["margin"], np.nan), "valid": k["valid"],
             "topology": k["topology"]}
@@ -177,7 +181,7 @@ def geometry(cfg: Config) -> GeometryResult:
     """The three states, alpha, lengths and sleeve margin of the config's leg: one row of
     :func:`kinematics`, with the reason when the topology is invalid."""
     a3, b3, c3 = hard_points(cfg)
-    k = kinematics(a3, b3, c3, cfg.sleeve)
+    k = kinematics(a3, b3, c3, cfg.sleeve, pad_radius=cfg.leg.pad_radius)
     broken = np.flatnonzero(k["violations"][0] >= 0)
     reason = _REASONS[int(broken[0])](k, 0) if broken.size else ""
     points = {"A": a3[0].tolist(), "B": b3[0].tolist(), "C": c3[0].tolist(), "D": k["D"][0].tolist(),

@@ -1,10 +1,15 @@
-"""One landing: initial state, stepping with the force laws, trajectory, responses, energy budget.
+"""One landing: initial state, stepping with the force laws, trajectory, verdict, energy budget.
 
 MuJoCo integrates the rigid-body dynamics (semi-implicit Euler). The damper is each pillar
-tendon's user actuator, its force supplied by MuJoCo's act_bias callback; the footpad-ground law
-is applied in the control callback, which runs once per step after MuJoCo has computed positions
-and velocities and before it computes accelerations. Both callbacks are process-global, so they
-are installed for one run under a lock and removed after it (:func:`_installed_callbacks`).
+tendon's user actuator, its force supplied by MuJoCo's act_bias callback; the ground law (the
+footpads and the hull's two rims against the ground, :class:`GroundFrame`) is applied in the
+control callback, which runs once per step after MuJoCo has computed positions and velocities and
+before it computes accelerations. Both callbacks are process-global, so they are installed for one
+run under a lock and removed after it (:func:`_installed_callbacks`).
+
+A landing runs its condition's duration, then goes on in chunks until it has settled or tipped
+(:class:`_Judge`, docs/landing_verdict.md), at most EXTENSION_FACTOR times the duration; its
+``outcome`` says which.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 
-from . import forces, terrain
+from . import forces, stability, terrain
 from .config import Condition, Config
 from .errors import ConfigError, GeometryError, SimulationError
 from .geometry import geometry, pillar_length
@@ -34,15 +39,23 @@ from .responses import response_keys
 from .vehicle import TIMESTEP, VehicleModel, build, quat_between
 
 RESPONSE_KEYS = response_keys()  # the registry's order (rlv_mujoco.responses)
+# "settled": it cannot tip any more; "tipped": past the tipping limit or on its body; "unsettled":
+# neither by EXTENSION_FACTOR times the duration (stable, but not proven: a Monte Carlo counts it
+# as a failure it could not judge).
+OUTCOMES = ("settled", "tipped", "unsettled")
 _CALLBACK_LOCK = threading.Lock()
 _CHUNK = 250  # steps between checks for divergence
-ENERGY_ERROR_LIMIT = 0.05  # a run whose energy budget is off by more is reported, not trusted
+# A run whose energy budget is off by more is reported, not trusted (docs/timestep.md: the
+# reference and the design-space corners close to 0.13 % at the default timestep).
+ENERGY_ERROR_LIMIT = 0.01
 MAX_STEPS = 5_000_000  # steps of one landing (1000 s at the default timestep): its arrays fit in memory
-_DIST_MAX = 0.5  # m; pads farther from the ground than this are not resolved exactly
-# Against a height field MuJoCo keeps only the first few dozen prisms within distmax of the pad
-# (its contact-pair limit), so a large distmax there gives wrong, even positive, distances for a
-# penetrating pad (tests/test_terrain.py). Only penetration matters to the force law.
-_DIST_MAX_HFIELD = 1e-3  # m
+EXTENSION_FACTOR = 4  # a landing may run up to this many times its condition's duration
+EXTENSION_CHUNK = 0.25  # s, simulated between two looks at whether the landing has settled
+SETTLE_WINDOW = 0.2  # s, the stretch over which a settled landing keeps its pads and low energy
+SETTLE_ENERGY_FRACTION = 0.01  # kinetic energy left, as a fraction of the energy that tips it
+BODY_POINTS = 2  # ground contacts of the hull: the lowest points of its bottom and top rims
+RIM_BLEND = 0.01  # native/laws.c: sin(tilt) below which a rim's contact point moves to its centre
+MAX_LEGS = 8  # native/laws.c's arrays; the config allows vehicle.legs in [3, 8]
 
 
 @dataclass
@@ -57,8 +70,11 @@ class Trajectory:
     stroke_rate: np.ndarray   # (n, legs)
     strut_force: np.ndarray   # (n, legs) damper force, compression positive
     contact_force: np.ndarray  # (n, legs, 3) ground force on each pad, world frame
-    pad_distance: np.ndarray  # (n, legs) signed pad-ground distance (capped at 0.5 m)
-    clearance: np.ndarray     # (n,) rim-to-ground distance along the normal
+    pad_distance: np.ndarray  # (n, legs) signed pad-ground distance (exact near the ground;
+    #                           far above a height field, the height above it)
+    body_distance: np.ndarray  # (n, 2) the same for the lowest points of the hull's bottom and top rims
+    body_contact_force: np.ndarray  # (n, 2, 3) ground force at those points, world frame
+    clearance: np.ndarray     # (n,) smallest distance of the hull (either rim) to the ground
     tilt_deg: np.ndarray      # (n,) axis angle from its initial direction
     ground_normal: np.ndarray  # (3,)
     hard_points: np.ndarray   # (n, 3, legs, 3) world A, B, C of each leg (MuJoCo's site positions)
@@ -79,11 +95,12 @@ class LandingResult:
     c_min: float
     t_c_min: float
     tilt_max_deg: float
-    stable: bool
+    stable: bool              # did not tip (outcome != "tipped")
+    outcome: str              # one of OUTCOMES
     energy_error: float
     legs: list[dict]
     wall_time: float
-    sim_time: float
+    sim_time: float           # simulated, s: the duration, or longer when the landing was extended
     energy: dict = field(default_factory=dict)
     trajectory: Trajectory | None = field(default=None, repr=False)
 
@@ -93,6 +110,53 @@ class LandingResult:
         out["wall_time"] = self.wall_time
         out["sim_time"] = self.sim_time
         return out
+
+
+# --- the ground as the contact law sees it --------------------------------------------------------
+
+
+class GroundFrame:
+    """The ground's frame (its z is up: the plane's normal, or the height map's vertical) and, on
+    a height field, its triangulated surface; :meth:`distance` is native/laws.c's ground_distance.
+    """
+
+    def __init__(self, vm: VehicleModel):
+        model = vm.model
+        if vm.ground_kind == "hfield":
+            placed = terrain.placed_height_map(model, vm.ground)
+            origin, rotation, self.grid = placed.origin, placed.rotation, terrain.TerrainGrid(placed.hmap)
+        else:
+            origin = np.asarray(model.geom_pos[vm.ground], float)
+            rotation = Rotation.from_quat(model.geom_quat[vm.ground], scalar_first=True).as_matrix()
+            self.grid = None
+        self.origin = tuple(float(x) for x in origin)
+        self.rotation = np.ascontiguousarray(rotation, dtype=float)
+        self.rot = [float(x) for x in self.rotation.ravel()]  # row-major, for scalar arithmetic
+        self.up = (self.rot[2], self.rot[5], self.rot[8])
+
+    def distance(self, p, radius: float) -> tuple[float, tuple[float, float, float]]:
+        """Distance of a sphere of ``radius`` at world point ``p`` from the ground (negative:
+        penetrating; exact near the ground) and the ground's outward unit normal there (world)."""
+        o, R = self.origin, self.rot
+        d0, d1, d2 = p[0] - o[0], p[1] - o[1], p[2] - o[2]
+        if self.grid is None:
+            n0, n1, n2 = R[2], R[5], R[8]
+            return d0 * n0 + d1 * n1 + d2 * n2 - radius, (n0, n1, n2)
+        local = [R[j] * d0 + R[3 + j] * d1 + R[6 + j] * d2 for j in range(3)]
+        dist, (l0, l1, l2) = self.grid.distance(local[0], local[1], local[2], radius)
+        normal = tuple(R[3 * i] * l0 + R[3 * i + 1] * l1 + R[3 * i + 2] * l2 for i in range(3))
+        return dist - radius, normal
+
+    def rim_point(self, end, axis, radius: float) -> tuple[float, float, float]:
+        """Lowest point (along the ground's up) of the hull's rim of ``radius`` at end centre
+        ``end``, as laws.c finds it; near upright it moves toward the centre, where every rim
+        point is as low (by at most radius * RIM_BLEND / 4 less deep than the true lowest)."""
+        up = self.up
+        along = up[0] * axis[0] + up[1] * axis[1] + up[2] * axis[2]
+        w = (up[0] - along * axis[0], up[1] - along * axis[1], up[2] - along * axis[2])
+        size = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        scale = radius / (size if size > RIM_BLEND else RIM_BLEND)
+        return (end[0] - scale * w[0], end[1] - scale * w[1], end[2] - scale * w[2])
 
 
 # --- initial state -----------------------------------------------------------------------------
@@ -126,26 +190,31 @@ def _tilt_quat(pitch_deg: float, heading_deg: float) -> np.ndarray:
     return Rotation.from_rotvec(axis * math.radians(pitch_deg)).as_quat(scalar_first=True)
 
 
-def _pad_distances(vm: VehicleModel, data: mujoco.MjData) -> np.ndarray:
-    if vm.ground_kind == "hfield":
-        # Far from contact mj_geomDistance is unreliable on a height field (see _DIST_MAX_HFIELD):
-        # take the height of C above the map less the pad radius, exact near contact.
-        placed = terrain.placed_height_map(vm.model, vm.ground)
-        radius = vm.model.geom_size[list(vm.pads), 0]
-        out = placed.height_above(data.site_xpos[list(vm.sites_c)]) - radius
-        for i, pad in enumerate(vm.pads):
-            near = mujoco.mj_geomDistance(vm.model, data, pad, vm.ground, 0.01, None)
-            if near < 0.01:
-                out[i] = near
-        return out
-    return np.array(
-        [mujoco.mj_geomDistance(vm.model, data, p, vm.ground, 10.0, None) for p in vm.pads]
-    )
+def _pad_distances(vm: VehicleModel, ground: GroundFrame, data: mujoco.MjData) -> np.ndarray:
+    """Signed distance of each footpad from the ground, as the contact law measures it (exact at
+    any height above a plane; far above a height field, the pad's height above it)."""
+    radius = float(vm.model.geom_size[vm.pads[0], 0])
+    return np.array([ground.distance(data.site_xpos[c], radius)[0] for c in vm.sites_c])
 
 
-def initial_state(vm: VehicleModel, cfg: Config, cond: Condition) -> mujoco.MjData:
-    """Data at touchdown (or release, for a drop) as docs/model.md ("Landing conditions") sets it."""
+def _hull_distances(vm: VehicleModel, cfg: Config, ground: GroundFrame, data: mujoco.MjData) -> np.ndarray:
+    """Distance from the ground of the lowest points of the hull's bottom and top rims."""
+    centre, frame = data.xipos[vm.body], data.xmat[vm.body].reshape(3, 3)
+    axis = frame[:, 2]
+    ends = (centre - cfg.vehicle.cg_height * axis, centre + cfg.vehicle.cg_height * axis)
+    return np.array([ground.distance(ground.rim_point(end, axis, cfg.vehicle.radius), 0.0)[0] for end in ends])
+
+
+def initial_state(vm: VehicleModel, cfg: Config, cond: Condition, ground: GroundFrame | None = None,
+                  name: str = "droptest") -> mujoco.MjData:
+    """Data at touchdown (or release, for a drop) as docs/model.md ("Landing conditions") sets it.
+
+    At touchdown the lowest footpad just touches the ground, or the hull if it would be lower
+    (the vehicle then lands on its body). A drop whose pad heights would put the hull inside the
+    ground is refused. ``name`` (the condition's) is for that message.
+    """
     model = vm.model
+    ground = ground if ground is not None else GroundFrame(vm)
     data = mujoco.MjData(model)
     hinge = lock_hinge_angle(cfg)
     for adr in vm.hinges:
@@ -164,15 +233,22 @@ def initial_state(vm: VehicleModel, cfg: Config, cond: Condition) -> mujoco.MjDa
         data.qpos[3:7] = quat_between([0, 0, 1], [-gx, -gy, 1.0])
         mujoco.mj_kinematics(model, data)
         for _ in range(4):  # least-squares height; iterated for non-planar grounds
-            shift = float(np.mean(heights - _pad_distances(vm, data)))
+            shift = float(np.mean(heights - _pad_distances(vm, ground, data)))
             data.qpos[2] += shift / vm.ground_normal[2]
             mujoco.mj_kinematics(model, data)
         data.qvel[:] = 0.0
+        inside = float(np.min(_hull_distances(vm, cfg, ground, data)))
+        if inside < 0.0:
+            raise SimulationError(
+                f"conditions.{name}.pad_heights: released at these heights the hull would start "
+                f"{-inside:.3g} m inside the ground"
+            )
     else:
         data.qpos[3:7] = _tilt_quat(cond.pitch_deg, cond.pitch_heading_deg)
         mujoco.mj_kinematics(model, data)
-        for _ in range(4):  # lowest pad just touching; iterated for non-planar grounds
-            data.qpos[2] -= float(np.min(_pad_distances(vm, data))) / vm.ground_normal[2]
+        for _ in range(4):  # lowest pad (or the hull, if lower) just touching; iterated for non-planar grounds
+            lowest = min(np.min(_pad_distances(vm, ground, data)), np.min(_hull_distances(vm, cfg, ground, data)))
+            data.qpos[2] -= float(lowest) / vm.ground_normal[2]
             mujoco.mj_kinematics(model, data)
         h = math.radians(cond.heading_deg)
         data.qvel[0:3] = [
@@ -214,60 +290,72 @@ def _installed_callbacks(control, act_bias, warnings: list[str]):
 # --- the run -----------------------------------------------------------------------------------
 
 
-class _Stepper:
-    """The per-step force laws and per-step recording, as MuJoCo callbacks.
+def _contact_parameters(cfg: Config, cond: Condition) -> dict[str, float]:
+    """The ground law's constants, shared by the Python and the native stepping."""
+    c, veh = cfg.contact, cfg.vehicle
+    # The stick spring is as stiff as the strut's stops, the stiffest spring the model already
+    # has on a footpad, so it asks no finer timestep (docs/friction.md).
+    return {
+        "stiffness": c.stiffness, "exponent": c.exponent, "damping": c.damping, "depth": c.depth,
+        "mu_static": c.mu_static * cond.friction_scale, "mu_dynamic": c.mu_dynamic * cond.friction_scale,
+        "v_static": c.v_static, "v_dynamic": c.v_dynamic,
+        "stick_stiffness": cfg.damper.stop_stiffness,
+        "stick_damping": forces.stick_damping(cfg.damper.stop_stiffness, cfg.leg.lower_mass),
+        "pad_radius": cfg.leg.pad_radius, "hull_radius": veh.radius, "hull_half_length": veh.cg_height,
+    }
 
-    With ``hard_points`` the world positions of every leg's A, B and C are recorded too (for
-    the 3D scene of a recording).
+
+class _Stepper:
+    """The per-step force laws and per-step recording, as MuJoCo callbacks (the reference that
+    native/laws.c is tested against).
+
+    Contact points: the footpads (spheres at C, on the shells), then the lowest points of the
+    hull's bottom and top rims (on the body). With ``hard_points`` the world positions of every
+    leg's A, B and C are recorded too (for the 3D scene of a recording). Rows are recorded until
+    ``steps`` (which simulate() moves as the landing is extended).
     """
 
     def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int, lock_length: float,
-                 hard_points: bool = False):
-        legs = cfg.vehicle.legs
+                 ground: GroundFrame, hard_points: bool = False):
+        legs = self.legs = cfg.vehicle.legs
+        self.points = legs + BODY_POINTS
         self.lock_length = lock_length
         self.damper = forces.scalar_damper_law(cfg.damper)
         self.contact = forces.scalar_contact_law(cfg.contact, cond.friction_scale)
-        self.spring_k, self.spring_e = cfg.contact.stiffness, cfg.contact.exponent
-        self.legs = legs
-        self.steps = steps
-        self.k = 0
+        self.param = _contact_parameters(cfg, cond)
+        self.ground = ground
+        self.steps, self.k = steps, 0
         self.act_leg = {actuator: leg for leg, actuator in enumerate(vm.actuators)}
         self.nq, self.nv = vm.model.nq, vm.model.nv
         # Per-step records in flat typed buffers (cheaper than numpy row writes per step, and read
         # back as numpy arrays without a copy).
-        self.qpos = array("d")
-        self.qvel = array("d")
-        self.length = array("d")
-        self.rate = array("d")
-        self.strut = array("d")
-        self.contact_force = array("d")
-        self.distance = array("d")
+        for name in ("qpos", "qvel", "length", "rate", "strut", "contact_force", "distance", "hard_points"):
+            setattr(self, name, array("d"))
         self.hard_sites = list(vm.sites_a + vm.sites_b + vm.sites_c) if hard_points else None
-        self.hard_points = array("d")
         self.current = [0.0] * legs
+        self.bristle = [[0.0, 0.0, 0.0] for _ in range(self.points)]
+        self.engaged = [False] * self.points
         self.contact_dissipated = 0.0
-        self.fromto = [np.zeros(6) for _ in range(legs)]
-        self.root = int(vm.model.body_rootid[vm.shells[0]])
+        self.root, self.body = int(vm.model.body_rootid[vm.shells[0]]), vm.body
         self.touching = False
-        self.no_contact = [0.0] * (3 * legs)
-        self.pads, self.ground = tuple(vm.pads), vm.ground
+        self.no_contact = [0.0] * (3 * self.points)
         self.shells, self.sites_c = tuple(vm.shells), tuple(vm.sites_c)
-        if legs != 4 or list(self.shells) != list(range(self.shells[0], self.shells[0] + legs)):
-            raise AssertionError("expected four consecutive shell bodies")  # a bug in vehicle.py
+        if list(self.shells) != list(range(self.shells[0], self.shells[0] + legs)):
+            raise AssertionError("expected consecutive shell bodies")  # a bug in vehicle.py
         self.shell_rows = slice(self.shells[0], self.shells[0] + legs)
         self.dt = vm.model.opt.timestep
-        self.dist_max = _DIST_MAX_HFIELD if vm.ground_kind == "hfield" else _DIST_MAX
 
     def bind(self, data: mujoco.MjData) -> None:
         """Keep views of the arrays read and written every step (a property access costs more)."""
         self.views = (data.qpos, data.qvel, data.ten_length, data.ten_velocity, data.site_xpos, data.cvel)
         self.com = data.subtree_com[self.root]
+        self.body_pose = (data.xipos[self.body], data.xmat[self.body])
         self.pad_force = data.xfrc_applied[self.shell_rows, 0:3]  # one block: consecutive shells
+        self.body_wrench = data.xfrc_applied[self.body]
 
     def control(self, model, data):
         if self.k > self.steps:
             return
-        self.k += 1
         qpos, qvel, ten_length, ten_velocity, site_xpos, cvel_view = self.views
         self.qpos.extend(qpos.tolist())
         self.qvel.extend(qvel.tolist())
@@ -281,101 +369,146 @@ class _Stepper:
         strut = [damper(lock_length - length, -rate) for length, rate in zip(lengths, rates)]
         self.current = strut  # act_bias hands these to MuJoCo in this step
         self.strut.extend(strut)
-        # Ground law on each pad that MuJoCo finds touching the ground.
-        ground, dist_max, distance = self.ground, self.dist_max, mujoco.mj_geomDistance
-        distances = [distance(model, data, pad, ground, dist_max, ft) for pad, ft in zip(self.pads, self.fromto)]
+        points, measured = self._measure(site_xpos)
+        distances = [dist for dist, _ in measured]
         self.distance.extend(distances)
-        if min(distances) >= 0.0:
-            if self.touching:
-                self.pad_force[:] = 0.0
-                self.touching = False
+        touching = min(distances) < 0.0
+        if not touching and not self.touching:  # nothing touches now or did a step ago: all zero
             self.contact_force.extend(self.no_contact)
+            self.k += 1
             return
-        # Some pad penetrates: read positions and com-based velocities once for this step.
+        cvel, com = cvel_view.tolist(), self.com.tolist()
+        forces_ = []
+        for i, (dist, normal) in enumerate(measured):
+            velocity = None
+            if dist < 0.0:  # velocity of the point from its body's com-based velocity
+                wx, wy, wz, ux, uy, uz = cvel[self.shells[i] if i < self.legs else self.body]
+                rx, ry, rz = points[i][0] - com[0], points[i][1] - com[1], points[i][2] - com[2]
+                velocity = (ux + wy * rz - wz * ry, uy + wz * rx - wx * rz, uz + wx * ry - wy * rx)
+            forces_.append(self._point_contact(i, dist, normal, velocity))
+        self.pad_force[:] = forces_[: self.legs]
+        self.body_wrench[:] = self._body_wrench(points[self.legs:], forces_[self.legs:])
+        self.touching = touching
+        self.contact_force.extend([x for f in forces_ for x in f])
+        self.k += 1
+
+    def _measure(self, site_xpos):
+        """The contact points (pads, then the rims' lowest points) and their (distance, normal)."""
+        p, ground = self.param, self.ground
         sites = site_xpos.tolist()
-        cvel = cvel_view.tolist()
-        ox, oy, oz = self.com.tolist()
-        contact = [0.0] * (3 * self.legs)
-        law = self.contact
-        for i, dist in enumerate(distances):
-            if dist >= 0.0:
-                continue
-            cx, cy, cz = sites[self.sites_c[i]]
-            _, _, _, gx, gy, gz = self.fromto[i].tolist()  # nearest points: pad, then ground
-            nx, ny, nz = cx - gx, cy - gy, cz - gz
-            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
-            nx, ny, nz = nx / norm, ny / norm, nz / norm
-            # Velocity of C from the shell's com-based velocity (as mj_objectVelocity does).
-            wx, wy, wz, ux, uy, uz = cvel[self.shells[i]]
-            rx, ry, rz = cx - ox, cy - oy, cz - oz
-            vx, vy, vz = ux + wy * rz - wz * ry, uy + wz * rx - wx * rz, uz + wx * ry - wy * rx
-            vn = vx * nx + vy * ny + vz * nz
-            tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
-            slip = math.sqrt(tx * tx + ty * ty + tz * tz)
-            q, q_rate = -dist, -vn
-            f_normal, mu = law(q, q_rate, slip)
-            friction = mu * f_normal / slip if slip > 0.0 else 0.0
-            contact[3 * i : 3 * i + 3] = (f_normal * nx - friction * tx, f_normal * ny - friction * ty,
-                                          f_normal * nz - friction * tz)
-            # Power lost in the contact: normal force beyond the spring part, and friction.
-            spring = self.spring_k * q**self.spring_e
-            self.contact_dissipated += ((f_normal - spring) * q_rate + mu * f_normal * slip) * self.dt
-        self.pad_force[:] = [contact[0:3], contact[3:6], contact[6:9], contact[9:12]]
-        self.touching = True
-        self.contact_force.extend(contact)
+        points = [sites[c] for c in self.sites_c]
+        x, R = self.body_pose[0].tolist(), self.body_pose[1].tolist()
+        axis = (R[2], R[5], R[8])
+        for side in (-p["hull_half_length"], p["hull_half_length"]):
+            end = (x[0] + side * axis[0], x[1] + side * axis[1], x[2] + side * axis[2])
+            points.append(ground.rim_point(end, axis, p["hull_radius"]))
+        measured = [ground.distance(c, p["pad_radius"]) for c in points[: self.legs]]
+        measured += [ground.distance(c, 0.0) for c in points[self.legs:]]
+        return points, measured
+
+    def _body_wrench(self, points, forces_) -> list[float]:
+        """Force and torque about the body's centre of mass of the hull's ground forces."""
+        x = self.body_pose[0].tolist()
+        wrench = [0.0] * 6
+        for point, f in zip(points, forces_):
+            r = (point[0] - x[0], point[1] - x[1], point[2] - x[2])
+            wrench[0] += f[0]
+            wrench[1] += f[1]
+            wrench[2] += f[2]
+            wrench[3] += r[1] * f[2] - r[2] * f[1]
+            wrench[4] += r[2] * f[0] - r[0] * f[2]
+            wrench[5] += r[0] * f[1] - r[1] * f[0]
+        return wrench
+
+    def _point_contact(self, i: int, dist: float, n, v) -> tuple[float, float, float]:
+        """IMPACT along the normal and the stick state tangentially, on contact point ``i``."""
+        d = self.bristle[i]
+        if dist >= 0.0:
+            d[0] = d[1] = d[2] = 0.0
+            self.engaged[i] = False
+            return (0.0, 0.0, 0.0)
+        p, dt = self.param, self.dt
+        nx, ny, nz = n
+        vn = v[0] * nx + v[1] * ny + v[2] * nz
+        t = (v[0] - vn * nx, v[1] - vn * ny, v[2] - vn * nz)
+        slip = math.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+        q, q_rate = -dist, -vn
+        normal, mu = self.contact(q, q_rate, slip)
+        if self.engaged[i]:  # the deflection follows the point over the last step, in the tangent plane
+            dn = d[0] * nx + d[1] * ny + d[2] * nz
+            d[0], d[1], d[2] = d[0] + (t[0] * dt - dn * nx), d[1] + (t[1] * dt - dn * ny), d[2] + (t[2] * dt - dn * nz)
+        else:
+            d[0] = d[1] = d[2] = 0.0
+            self.engaged[i] = True
+        fx, fy, fz = forces.scalar_stick_slip(d, t, normal, p["mu_static"], mu, p["stick_stiffness"], p["stick_damping"])
+        if self.k <= self.steps - 1:  # not the final record: its force never acts
+            spring = p["stiffness"] * q ** p["exponent"]
+            power = fx * t[0] + fy * t[1] + fz * t[2]
+            self.contact_dissipated += ((normal - spring) * q_rate - power) * dt
+        return (normal * nx + fx, normal * ny + fy, normal * nz + fz)
 
     def act_bias(self, model, data, actuator):
         return self.current[self.act_leg[actuator]]
 
+    def stick_energy(self) -> float:
+        k_t = self.param["stick_stiffness"]
+        return sum(0.5 * k_t * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) for d in self.bristle)
+
     def arrays(self) -> dict[str, np.ndarray]:
         widths = {"qpos": (self.nq,), "qvel": (self.nv,), "length": (self.legs,), "rate": (self.legs,),
-                  "strut": (self.legs,), "distance": (self.legs,), "contact_force": (self.legs, 3)}
+                  "strut": (self.legs,), "distance": (self.points,), "contact_force": (self.points, 3)}
         if self.hard_sites is not None:
             widths["hard_points"] = (3, self.legs, 3)
         return {name: np.frombuffer(getattr(self, name), float).reshape(-1, *shape) for name, shape in widths.items()}
 
 
-
 # --- the same stepping in native code ----------------------------------------------------------
+
+_NATIVE_CONTACT = ("stiffness", "exponent", "damping", "depth", "mu_static", "mu_dynamic", "v_static",
+                   "v_dynamic", "stick_stiffness", "stick_damping", "pad_radius", "hull_radius", "hull_half_length")
 
 
 class _NativeState(ctypes.Structure):
-    """Mirror of rlv_state in native/laws.c (same fields, same order)."""
+    """Mirror of rlv_state in native/laws.c (same fields, same order; checked by its size)."""
 
     _fields_ = (
         [(name, ctypes.c_double) for name in (
             "air_area", "p0", "v0", "gamma", "p_atm", "min_volume", "oil_comp", "oil_ext", "seal0",
-            "seal_v", "stroke_limit", "stop_stiffness", "preload", "lock_length",
-            "stiffness", "exponent", "damping", "depth", "mu_static", "mu_dynamic", "v_static",
-            "v_dynamic", "dt", "dist_max")]
-        + [(name, ctypes.c_int) for name in ("nq", "nv", "steps", "k", "root", "ground", "touching")]
-        + [(name, ctypes.c_int * 4) for name in ("pads", "shells", "sites_c")]
-        + [("act_leg", ctypes.c_int * 64), ("hard_sites", ctypes.c_int * 12), ("geom_distance", ctypes.c_void_p)]
+            "seal_v", "stroke_limit", "stop_stiffness", "preload", "lock_length") + _NATIVE_CONTACT + ("dt",)]
+        + [("ground_origin", ctypes.c_double * 3), ("ground_rot", ctypes.c_double * 9)]
+        + [(name, ctypes.c_double) for name in ("half_x", "half_y", "cell_x", "cell_y", "h_max")]
+        + [("heights", ctypes.c_void_p)]
+        + [(name, ctypes.c_int) for name in ("nrow", "ncol", "nq", "nv", "legs", "steps", "k", "root", "body")]
+        + [("shells", ctypes.c_int * MAX_LEGS), ("sites_c", ctypes.c_int * MAX_LEGS),
+           ("act_leg", ctypes.c_int * 64), ("hard_sites", ctypes.c_int * (3 * MAX_LEGS))]
         + [(name, ctypes.c_void_p) for name in (
-            "qpos", "qvel", "ten_length", "ten_velocity", "site_xpos", "cvel", "subtree_com", "xfrc",
-            "rec_qpos", "rec_qvel", "rec_length", "rec_rate", "rec_strut", "rec_distance", "rec_contact",
+            "qpos", "qvel", "ten_length", "ten_velocity", "site_xpos", "cvel", "subtree_com", "xfrc", "xipos",
+            "xmat", "rec_qpos", "rec_qvel", "rec_length", "rec_rate", "rec_strut", "rec_distance", "rec_contact",
             "rec_sites")]
-        + [("current", ctypes.c_double * 4), ("contact_dissipated", ctypes.c_double)]
+        + [("current", ctypes.c_double * MAX_LEGS), ("bristle", ctypes.c_double * (3 * (MAX_LEGS + BODY_POINTS))),
+           ("engaged", ctypes.c_int * (MAX_LEGS + BODY_POINTS)), ("contact_dissipated", ctypes.c_double)]
     )
 
 
 @functools.cache
 def _native_library():
-    """The compiled laws (built by pip install from native/laws.c) and mj_geomDistance's address."""
+    """The compiled laws (built by pip install from native/laws.c)."""
     from . import _laws
 
     lib = ctypes.CDLL(_laws.__file__)
+    lib.rlv_state_size.restype = ctypes.c_size_t
+    if lib.rlv_state_size() != ctypes.sizeof(_NativeState):  # a stale build or a bug, not user input
+        raise AssertionError("native/laws.c and landing._NativeState disagree: rebuild the native laws "
+                             "(python setup.py build_ext --inplace)")
     lib.rlv_bind.argtypes = [ctypes.POINTER(_NativeState)]
     lib.rlv_bind.restype = None
     lib.rlv_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     lib.rlv_control.restype = None
     lib.rlv_act_bias.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     lib.rlv_act_bias.restype = ctypes.c_double
-    (path,) = glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*"))[:1] or (None,)
-    if path is None:  # pragma: no cover - every mujoco 4 wheel ships it
-        raise SimulationError("cannot find MuJoCo's shared library next to the mujoco package")
-    geom_distance = ctypes.cast(ctypes.CDLL(path).mj_geomDistance, ctypes.c_void_p).value
-    return lib, geom_distance
+    lib.rlv_stick_energy.argtypes = [ctypes.POINTER(_NativeState)]
+    lib.rlv_stick_energy.restype = ctypes.c_double
+    return lib
 
 
 def load_native_laws() -> None:
@@ -387,47 +520,73 @@ class _NativeStepper:
     """_Stepper's laws and records, run by native/laws.c: same interface for simulate()."""
 
     def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int, lock_length: float,
-                 hard_points: bool = False):
-        lib, geom_distance = _native_library()
-        self.lib, self.legs, self.steps = lib, cfg.vehicle.legs, steps
-        d, c = cfg.damper, cfg.contact
+                 ground: GroundFrame, hard_points: bool = False):
+        lib = _native_library()
+        legs = self.legs = cfg.vehicle.legs
+        self.lib = lib
+        d = cfg.damper
         s = self.state = _NativeState()
         for name in ("air_area", "p0", "v0", "gamma", "p_atm", "stroke_limit", "stop_stiffness", "seal_v"):
             setattr(s, name, getattr(d, name))
         for name, value in forces.damper_coefficients(d).items():
             setattr(s, name, value)
+        for name, value in _contact_parameters(cfg, cond).items():
+            setattr(s, name, value)
         s.lock_length = self.lock_length = lock_length
-        for name in ("stiffness", "exponent", "damping", "depth", "v_static", "v_dynamic"):
-            setattr(s, name, getattr(c, name))
-        s.mu_static, s.mu_dynamic = c.mu_static * cond.friction_scale, c.mu_dynamic * cond.friction_scale
         s.dt = vm.model.opt.timestep
-        s.dist_max = _DIST_MAX_HFIELD if vm.ground_kind == "hfield" else _DIST_MAX
-        s.nq, s.nv, s.steps, s.k = vm.model.nq, vm.model.nv, steps, 0
-        s.root, s.ground = int(vm.model.body_rootid[vm.shells[0]]), vm.ground
-        s.pads[:], s.shells[:], s.sites_c[:] = vm.pads, vm.shells, vm.sites_c
-        if self.legs != 4 or vm.model.nu > 64:
-            raise AssertionError("native laws expect four legs and at most 64 actuators")  # a bug
+        self._bind_ground(ground)
+        s.nq, s.nv, s.legs, s.steps, s.k = vm.model.nq, vm.model.nv, legs, steps, 0
+        s.root, s.body = int(vm.model.body_rootid[vm.shells[0]]), vm.body
+        if legs > MAX_LEGS or vm.model.nu > 64:
+            raise AssertionError(f"native laws take at most {MAX_LEGS} legs and 64 actuators")  # a bug
+        s.shells[:legs], s.sites_c[:legs] = vm.shells, vm.sites_c
         s.act_leg[:] = [-1] * 64
         for leg, actuator in enumerate(vm.actuators):
             s.act_leg[actuator] = leg
-        s.geom_distance = geom_distance
-        n = steps + 1
+        s.hard_sites[: 3 * legs] = vm.sites_a + vm.sites_b + vm.sites_c
+        points = legs + BODY_POINTS
+        n = steps + 1  # rows for the longest run; untouched pages of np.zeros cost nothing
         self.records = {
-            "qpos": np.zeros((n, s.nq)), "qvel": np.zeros((n, s.nv)), "length": np.zeros((n, 4)),
-            "rate": np.zeros((n, 4)), "strut": np.zeros((n, 4)), "distance": np.zeros((n, 4)),
-            "contact_force": np.zeros((n, 4, 3)),
+            "qpos": np.zeros((n, s.nq)), "qvel": np.zeros((n, s.nv)), "length": np.zeros((n, legs)),
+            "rate": np.zeros((n, legs)), "strut": np.zeros((n, legs)), "distance": np.zeros((n, points)),
+            "contact_force": np.zeros((n, points, 3)),
         }
-        s.hard_sites[:] = vm.sites_a + vm.sites_b + vm.sites_c
         if hard_points:
-            self.records["hard_points"] = np.zeros((n, 3, 4, 3))
+            self.records["hard_points"] = np.zeros((n, 3, legs, 3))
         for name, buffer in self.records.items():
-            field = {"contact_force": "contact", "hard_points": "sites"}.get(name, name)
-            setattr(s, "rec_" + field, buffer.ctypes.data)
+            field_name = {"contact_force": "contact", "hard_points": "sites"}.get(name, name)
+            setattr(s, "rec_" + field_name, buffer.ctypes.data)
+
+    def _bind_ground(self, ground: GroundFrame) -> None:
+        s = self.state
+        s.ground_origin[:] = ground.origin
+        s.ground_rot[:] = ground.rot
+        if ground.grid is None:
+            s.heights = None
+            return
+        grid = ground.grid
+        self.heights = np.ascontiguousarray(grid.heights, dtype=float)  # kept alive with the stepper
+        s.heights = self.heights.ctypes.data
+        s.nrow, s.ncol = grid.nrow, grid.ncol
+        s.half_x, s.half_y, s.cell_x, s.cell_y, s.h_max = grid.half_x, grid.half_y, grid.dx, grid.dy, grid.h_max
+
+    @property
+    def steps(self) -> int:
+        return int(self.state.steps)
+
+    @steps.setter
+    def steps(self, value: int) -> None:
+        self.state.steps = int(value)
+
+    @property
+    def k(self) -> int:
+        return int(self.state.k)
 
     def bind(self, data: mujoco.MjData) -> None:
         s = self.state
         self.views = {name: getattr(data, name) for name in (
-            "qpos", "qvel", "ten_length", "ten_velocity", "site_xpos", "cvel", "subtree_com", "xfrc_applied")}
+            "qpos", "qvel", "ten_length", "ten_velocity", "site_xpos", "cvel", "subtree_com", "xfrc_applied",
+            "xipos", "xmat")}
         for name, view in self.views.items():
             if not view.flags["C_CONTIGUOUS"] or view.dtype != np.float64:  # a bug, not input
                 raise AssertionError(f"MjData.{name} is not a contiguous float64 array")
@@ -439,8 +598,91 @@ class _NativeStepper:
     def contact_dissipated(self) -> float:
         return float(self.state.contact_dissipated)
 
+    def stick_energy(self) -> float:
+        return float(self.lib.rlv_stick_energy(ctypes.byref(self.state)))
+
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: buffer[: self.state.k] for name, buffer in self.records.items()}
+
+
+# --- the verdict: settled, tipped or neither -------------------------------------------------------
+
+
+def tilt_deg(qpos: np.ndarray) -> np.ndarray:
+    """Angle (deg) of the body axis from its direction in the first row, for each row of qpos."""
+    axis = Rotation.from_quat(qpos[:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
+    return np.degrees(np.arccos(np.clip(axis @ axis[0], -1.0, 1.0)))
+
+
+class _Judge:
+    """Has the landing tipped (tilt past the tipping limit, or the hull on the ground) or settled
+    (at least three pads down over the last SETTLE_WINDOW, the centre of mass above their support
+    polygon, and kinetic energy below SETTLE_ENERGY_FRACTION of the energy stability margin)?"""
+
+    def __init__(self, vm: VehicleModel, cfg: Config, ground: GroundFrame, timestep: float):
+        veh = cfg.vehicle
+        self.vm, self.legs = vm, veh.legs
+        self.window = max(1, int(round(SETTLE_WINDOW / timestep)))
+        self.tipping_limit = cfg.requirements.tipping_limit_deg
+        self.mass = veh.mass + veh.legs * cfg.leg.lower_mass
+        self.inertia = (veh.inertia[0], veh.inertia[2], veh.inertia[1])  # body frame: z is the axis
+        self.weight = self.mass * veh.gravity
+        self.pad_offset = cfg.leg.pad_radius * np.asarray(ground.up)  # pad centre to its ground point
+        self.scratch = mujoco.MjData(vm.model)
+        self.root = int(vm.model.body_rootid[vm.body])
+
+    def __call__(self, rec: dict[str, np.ndarray]) -> str | None:
+        qpos, distance = rec["qpos"], rec["distance"]
+        if tilt_deg(qpos).max() >= self.tipping_limit or distance[:, self.legs:].min() < 0.0:
+            return "tipped"
+        return "settled" if self.settled(qpos, rec["qvel"], distance[:, : self.legs]) else None
+
+    def settled(self, qpos: np.ndarray, qvel: np.ndarray, pad_distance: np.ndarray) -> bool:
+        if len(qpos) < self.window:
+            return False
+        recent = slice(len(qpos) - self.window, None)
+        standing = np.all(pad_distance[recent] < 0.0, axis=0)
+        if standing.sum() < 3:
+            return False
+        scratch, model = self.scratch, self.vm.model
+        scratch.qpos[:] = qpos[-1]
+        mujoco.mj_kinematics(model, scratch)
+        mujoco.mj_comPos(model, scratch)
+        pads = scratch.site_xpos[list(self.vm.sites_c)][standing] - self.pad_offset
+        margin = stability.energy_stability_margin(pads, scratch.subtree_com[self.root], self.weight)
+        energy = stability.rigid_kinetic_energy(qvel[recent], self.mass, self.inertia).max()
+        return margin > 0.0 and energy < SETTLE_ENERGY_FRACTION * margin
+
+
+# --- the run -----------------------------------------------------------------------------------
+
+
+def _advance(model, data, stepper, rows: int, condition: str, timestep: float, warnings: list[str]) -> None:
+    """Step until ``rows`` states are recorded, checking for divergence every _CHUNK steps."""
+    while stepper.k < rows:
+        mujoco.mj_step(model, data, nstep=min(_CHUNK, rows - stepper.k))
+        bad = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        if bad or not np.all(np.isfinite(data.qpos)):
+            finite = np.all(np.isfinite(stepper.arrays()["qvel"]), axis=1)
+            when = (int(np.argmin(finite)) if not finite.all() else len(finite)) * timestep
+            raise SimulationError(
+                f"the simulation went unstable at t = {when:.4f} s (condition {condition}, "
+                f"timestep {timestep:g} s): {warnings[0].rstrip('.') if warnings else 'non-finite state'}; "
+                "check the stiffnesses and masses or try a smaller timestep"
+            )
+
+
+def _run(model, data, stepper, judge: _Judge, steps: int, limit: int, condition: str, timestep: float,
+         warnings: list[str]) -> str | None:
+    """The condition's ``steps``, then chunks of EXTENSION_CHUNK until the judge decides or
+    ``limit`` steps are done; the judge's last word (None: undecided)."""
+    chunk = max(1, int(round(EXTENSION_CHUNK / timestep)))
+    _advance(model, data, stepper, steps, condition, timestep, warnings)
+    while True:
+        verdict = judge(stepper.arrays())
+        if verdict is not None or stepper.k >= limit:
+            return verdict
+        _advance(model, data, stepper, min(stepper.k + chunk, limit), condition, timestep, warnings)
 
 
 def _mechanical_energy(model, data) -> tuple[float, float]:
@@ -450,6 +692,7 @@ def _mechanical_energy(model, data) -> tuple[float, float]:
 
 
 def _stored_energy(cfg: Config, stroke: np.ndarray, distance: np.ndarray) -> float:
+    """Air springs, stops and contact springs (pads and hull points) in one recorded state."""
     return float(
         np.sum(forces.air_energy(stroke, cfg.damper))
         + np.sum(forces.stop_energy(stroke, cfg.damper))
@@ -457,12 +700,38 @@ def _stored_energy(cfg: Config, stroke: np.ndarray, distance: np.ndarray) -> flo
     )
 
 
+def _energy_budget(cfg: Config, model, data, stepper, rec, stroke, stroke_rate, start: tuple[float, float]):
+    """Relative error of initial = final + dissipated (oil and seal in the dampers, contact damping
+    and friction), and its terms. The damper's dissipative force acts over each step's stroke; the
+    stick springs' energy at the end is stored, not dissipated."""
+    kinetic0, potential0 = start
+    fd = forces.damper_forces(stroke[:-1], stroke_rate[:-1], cfg.damper)
+    damper_dissipated = float(np.sum((fd.oil + fd.seal) * np.diff(stroke, axis=0)))
+    stick = stepper.stick_energy()
+    contact_dissipated = stepper.contact_dissipated - stick
+    kinetic1, potential1 = _mechanical_energy(model, data)
+    initial = kinetic0 + potential0 + _stored_energy(cfg, stroke[0], rec["distance"][0])
+    final = kinetic1 + potential1 + _stored_energy(cfg, stroke[-1], rec["distance"][-1]) + stick
+    scale = kinetic0 + abs(potential0 - potential1)
+    error = abs(initial - final - damper_dissipated - contact_dissipated) / scale if scale > 0 else 0.0
+    terms = {"initial": initial, "final": final, "dissipated_damper": damper_dissipated,
+             "dissipated_contact": contact_dissipated, "stored_friction": stick}
+    return float(error), terms
+
+
 def rim_clearance(cfg: Config, cg: np.ndarray, axis: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Distance along the ground normal from a plane ground to the lowest point of the rim,
-    for CG positions ``cg`` and body axes ``axis`` (n, 3)."""
-    bottom = cg - cfg.vehicle.cg_height * axis
+    """Distance along the ground normal from a plane ground to the lowest point of the hull (the
+    lower of its bottom and top rims), for CG positions ``cg`` and body axes ``axis`` (n, 3)."""
     along = axis @ normal
-    return bottom @ normal - cfg.vehicle.radius * np.sqrt(np.clip(1.0 - along**2, 0.0, 1.0))
+    rim = cfg.vehicle.radius * np.sqrt(np.clip(1.0 - along**2, 0.0, 1.0))
+    bottom = (cg - cfg.vehicle.cg_height * axis) @ normal - rim
+    top = (cg + cfg.vehicle.cg_height * axis) @ normal - rim
+    return np.minimum(bottom, top)
+
+
+def _check_legs(cfg: Config) -> None:
+    if not 3 <= cfg.vehicle.legs <= MAX_LEGS:  # config.py refuses these: reaching here is a bug
+        raise ValueError(f"the landing takes 3 to {MAX_LEGS} legs, got {cfg.vehicle.legs}")
 
 
 def _check_seconds(name: str, value) -> None:
@@ -499,135 +768,112 @@ def simulate(
     duration: float | None = None,
     record: bool = True,
     native: bool = True,
+    extend: bool = True,
 ) -> LandingResult:
     """Simulate one landing of ``cfg`` in the named condition and report its responses.
 
-    ``timestep`` and ``duration`` (default: the condition's) are seconds, finite and > 0, the
-    duration at least one step and at most :data:`MAX_STEPS`: else a ValueError (a TypeError for
-    a non-number), or a ConfigError naming the condition's duration when that is the cause.
-    ``native=False`` runs the force laws as Python callbacks (the reference the native ones are
-    tested against) instead of the compiled ones.
+    The landing runs ``duration`` (default: the condition's), then, with ``extend``, goes on until
+    it has settled or tipped, at most EXTENSION_FACTOR times as long (and MAX_STEPS steps);
+    ``outcome`` says which. ``extend=False`` runs exactly ``duration`` and judges the state it ends
+    in. ``timestep`` and ``duration`` are seconds, finite and > 0, the duration at least one step
+    and at most :data:`MAX_STEPS`: else a ValueError (a TypeError for a non-number), or a
+    ConfigError naming the condition's duration when that is the cause. ``native=False`` runs the
+    force laws as Python callbacks (the reference the native ones are tested against) instead of
+    the compiled ones.
     """
-    cond, sim_time, steps = _run_length(cfg, condition, timestep, duration)
+    cond, nominal, steps = _run_length(cfg, condition, timestep, duration)
+    _check_legs(cfg)
     geo = geometry(cfg)
     if not geo.valid:
         raise GeometryError(f"invalid leg topology: {geo.reason}")
     vm = build(cfg, cond, timestep)
     model = vm.model
-    data = initial_state(vm, cfg, cond)
+    ground = GroundFrame(vm)
+    data = initial_state(vm, cfg, cond, ground, condition)
+    limit = min(steps * EXTENSION_FACTOR, MAX_STEPS) if extend else steps
     # the strut's lock length is the deployed pillar length, from the geometry checked above
-    stepper = (_NativeStepper if native else _Stepper)(vm, cfg, cond, steps, geo.l_max, hard_points=record)
+    stepper = (_NativeStepper if native else _Stepper)(vm, cfg, cond, limit, geo.l_max, ground, hard_points=record)
     stepper.bind(data)
+    judge = _Judge(vm, cfg, ground, timestep)
 
-    kinetic0, potential0 = _mechanical_energy(model, data)
+    start = _mechanical_energy(model, data)
     wall_start = time.perf_counter()
     warnings: list[str] = []
     with _installed_callbacks(stepper.control, stepper.act_bias, warnings):
-        done = 0
-        while done < steps:
-            chunk = min(_CHUNK, steps - done)
-            mujoco.mj_step(model, data, nstep=chunk)
-            done += chunk
-            bad = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
-            if bad or not np.all(np.isfinite(data.qpos)):
-                finite = np.all(np.isfinite(stepper.arrays()["qvel"]), axis=1)
-                when = (int(np.argmin(finite)) if not finite.all() else len(finite)) * timestep
-                raise SimulationError(
-                    f"the simulation went unstable at t = {when:.4f} s (condition {condition}, "
-                    f"timestep {timestep:g} s): {warnings[0].rstrip('.') if warnings else 'non-finite state'}; "
-                    "check the stiffnesses and masses or try a smaller timestep"
-                )
-        # Record the final state (the control callback runs in mj_forward).
-        mujoco.mj_forward(model, data)
+        verdict = _run(model, data, stepper, judge, steps, limit, condition, timestep, warnings)
+        stepper.steps = stepper.k  # the final state is the last record; its force never acts
+        mujoco.mj_forward(model, data)  # the control callback records it
     wall_time = time.perf_counter() - wall_start
-
     rec = stepper.arrays()
-    n = steps + 1
-    if rec["qpos"].shape[0] != n:  # a bug, not user input
-        raise AssertionError(f"recorded {rec['qpos'].shape[0]} states for {n} steps")
+    if rec["qpos"].shape[0] != stepper.steps + 1:  # a bug, not user input
+        raise AssertionError(f"recorded {rec['qpos'].shape[0]} states for {stepper.steps} steps")
+    if not np.any(rec["distance"][:, : cfg.vehicle.legs] < 0.0):
+        raise SimulationError(
+            f"no footpad touched the ground in condition {condition} within {stepper.steps * timestep:g} s "
+            f"(its duration {nominal:g} s{', extended' if extend else ''}): the vehicle is still falling; "
+            "give the condition a longer duration"
+        )
+    return _result(cfg, vm, condition, rec, stepper, verdict, timestep, record,
+                   _EnergyInputs(model, data, start), wall_time)
+
+
+@dataclass
+class _EnergyInputs:
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    start: tuple[float, float]  # kinetic, gravitational at the start
+
+
+def _clearance(cfg: Config, vm: VehicleModel, qpos: np.ndarray) -> np.ndarray:
+    """Smallest distance of the hull to the ground, per state (docs/model.md, c_min)."""
+    if vm.ground_kind == "hfield":  # height of the rims above the terrain
+        return terrain.rim_clearance_on_terrain(cfg, qpos, terrain.placed_height_map(vm.model, vm.ground))
+    axis = Rotation.from_quat(qpos[:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
+    return rim_clearance(cfg, qpos[:, 0:3], axis, vm.ground_normal)
+
+
+def _result(cfg: Config, vm: VehicleModel, condition: str, rec, stepper, verdict: str | None, timestep: float,
+            record: bool, energy_inputs: _EnergyInputs, wall_time: float) -> LandingResult:
+    """Responses, verdict and energy budget of a finished run."""
+    n, legs = rec["qpos"].shape[0], cfg.vehicle.legs
     t = np.arange(n) * timestep
     stroke = stepper.lock_length - rec["length"]
     stroke_rate = -rec["rate"]
-    qvel = rec["qvel"]
     accel = np.zeros((n, 3))
-    accel[:-1] = np.diff(qvel[:, 0:3], axis=0) / timestep
+    accel[:-1] = np.diff(rec["qvel"][:, 0:3], axis=0) / timestep
     accel[-1] = accel[-2]
     accel_mag = np.linalg.norm(accel[:-1], axis=1)
-
-    # Energy budget: initial = final + dissipated (oil and seal in the dampers, contact damping
-    # and friction at the pads). The damper's dissipative force acts over each step's stroke.
-    fd = forces.damper_forces(stroke[:-1], stroke_rate[:-1], cfg.damper)
-    damper_dissipated = float(np.sum((fd.oil + fd.seal) * np.diff(stroke, axis=0)))
-    dissipated = damper_dissipated + stepper.contact_dissipated
-    kinetic1, potential1 = _mechanical_energy(model, data)
-    stored0 = _stored_energy(cfg, stroke[0], rec["distance"][0])
-    stored1 = _stored_energy(cfg, stroke[-1], rec["distance"][-1])
-    initial = kinetic0 + potential0 + stored0
-    final = kinetic1 + potential1 + stored1
-    scale = kinetic0 + abs(potential0 - potential1)
-    energy_error = abs(initial - final - dissipated) / scale if scale > 0 else 0.0
+    energy_error, energy = _energy_budget(cfg, energy_inputs.model, energy_inputs.data, stepper, rec, stroke,
+                                          stroke_rate, energy_inputs.start)
     if energy_error > ENERGY_ERROR_LIMIT:
         raise SimulationError(
             f"the energy budget of condition {condition} is off by {100 * energy_error:.1f} % "
             f"(limit {100 * ENERGY_ERROR_LIMIT:.0f} %): timestep {timestep:g} s is too coarse for "
             "these stiffnesses and masses; try a smaller timestep"
         )
-
-    axis = Rotation.from_quat(rec["qpos"][:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
-    if vm.ground_kind == "hfield":  # height of the rim above the terrain (docs/model.md, c_min)
-        placed = terrain.placed_height_map(model, vm.ground)
-        clearance = terrain.rim_clearance_on_terrain(cfg, rec["qpos"], placed)
-    else:
-        clearance = rim_clearance(cfg, rec["qpos"][:, 0:3], axis, vm.ground_normal)
-    tilt = np.degrees(np.arccos(np.clip(axis @ axis[0], -1.0, 1.0)))
-
+    clearance = _clearance(cfg, vm, rec["qpos"])
+    tilt = tilt_deg(rec["qpos"])
     strut = rec["strut"]
-    leg_f, leg_s = strut.max(axis=0), stroke.max(axis=0)
     k_a = int(np.argmax(accel_mag))
     k_f = np.unravel_index(int(np.argmax(strut)), strut.shape)[0]
     k_s = np.unravel_index(int(np.argmax(stroke)), stroke.shape)[0]
     k_c = int(np.argmin(clearance))
     tilt_max = float(tilt.max())
     stable = bool(tilt_max < cfg.requirements.tipping_limit_deg and clearance.min() > 0.0)
-
+    outcome = "tipped" if not stable else ("settled" if verdict == "settled" else "unsettled")
     trajectory = None
     if record:
         trajectory = Trajectory(
-            time=t,
-            qpos=rec["qpos"],
-            qvel=qvel,
-            accel=accel,
-            stroke=stroke,
-            stroke_rate=stroke_rate,
-            strut_force=strut,
-            contact_force=rec["contact_force"],
-            pad_distance=rec["distance"],
-            clearance=clearance,
-            tilt_deg=tilt,
-            ground_normal=vm.ground_normal,
-            hard_points=rec["hard_points"],
+            time=t, qpos=rec["qpos"], qvel=rec["qvel"], accel=accel, stroke=stroke, stroke_rate=stroke_rate,
+            strut_force=strut, contact_force=rec["contact_force"][:, :legs], pad_distance=rec["distance"][:, :legs],
+            body_distance=rec["distance"][:, legs:], body_contact_force=rec["contact_force"][:, legs:],
+            clearance=clearance, tilt_deg=tilt, ground_normal=vm.ground_normal, hard_points=rec["hard_points"],
         )
     return LandingResult(
-        condition=condition,
-        a_max=float(accel_mag[k_a]),
-        t_a_max=float(t[k_a]),
-        f_max=float(strut[k_f].max()),
-        t_f_max=float(t[k_f]),
-        s_max=float(stroke[k_s].max()),
-        t_s_max=float(t[k_s]),
-        c_min=float(clearance[k_c]),
-        t_c_min=float(t[k_c]),
-        tilt_max_deg=tilt_max,
-        stable=stable,
-        energy_error=float(energy_error),
-        legs=[{"f_max": float(f), "s_max": float(s)} for f, s in zip(leg_f, leg_s)],
-        wall_time=wall_time,
-        sim_time=sim_time,
-        energy={
-            "initial": initial,
-            "final": final,
-            "dissipated_damper": damper_dissipated,
-            "dissipated_contact": stepper.contact_dissipated,
-        },
-        trajectory=trajectory,
+        condition=condition, a_max=float(accel_mag[k_a]), t_a_max=float(t[k_a]),
+        f_max=float(strut[k_f].max()), t_f_max=float(t[k_f]), s_max=float(stroke[k_s].max()),
+        t_s_max=float(t[k_s]), c_min=float(clearance[k_c]), t_c_min=float(t[k_c]), tilt_max_deg=tilt_max,
+        stable=stable, outcome=outcome, energy_error=energy_error,
+        legs=[{"f_max": float(f), "s_max": float(s)} for f, s in zip(strut.max(axis=0), stroke.max(axis=0))],
+        wall_time=wall_time, sim_time=round((n - 1) * timestep, 12), energy=energy, trajectory=trajectory,
     )

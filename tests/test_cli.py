@@ -13,7 +13,7 @@ runner = CliRunner()
 
 SIMULATE_KEYS = {
     "condition", "a_max", "t_a_max", "f_max", "t_f_max", "s_max", "t_s_max", "c_min", "t_c_min",
-    "tilt_max_deg", "stable", "energy_error", "legs", "wall_time", "sim_time",
+    "tilt_max_deg", "stable", "outcome", "energy_error", "legs", "wall_time", "sim_time",
 }
 GEOMETRY_KEYS = {"alpha_deg", "l_max", "l_min", "l_stow", "sleeve_length", "retracted_length", "margin", "valid", "points"}
 
@@ -38,7 +38,15 @@ def test_simulate_json_to_stdout(reference_path):
     data = json.loads(result.stdout)
     assert SIMULATE_KEYS <= set(data)
     assert len(data["legs"]) == 4 and set(data["legs"][0]) == {"f_max", "s_max"}
-    assert data["sim_time"] == pytest.approx(0.1)
+    # 0.1 s after touchdown the struts still compress: the landing goes on, at most 4 times as long
+    assert data["outcome"] == "unsettled" and data["sim_time"] == pytest.approx(0.4)
+
+
+def test_simulate_refuses_a_footpad_above_the_bottom(reference_path):
+    result = run("simulate", reference_path, "-c", "cond1", "--set", "leg.c=[4.05,3.0,0]")
+    assert result.exit_code == 2
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and "leg.c[1]" in lines[0] and "Traceback" not in result.output
 
 
 @pytest.mark.parametrize(

@@ -38,7 +38,7 @@ def test_overrides_parse_toml_values(reference_path):
         ("contact.mu_dynamic=0.7", "contact.mu_dynamic"),
         ("leg.c=[4.1,-1.2]", "leg.c"),
         ("leg.pad_radius=0", "leg.pad_radius"),
-        ("vehicle.legs=3", "vehicle.legs"),
+        ("vehicle.legs=2", "vehicle.legs"),
         ("conditions.cond1.v_vertical=\"fast\"", "conditions.cond1.v_vertical"),
         ("conditions.cond1.duration=0", "conditions.cond1.duration"),
         ("conditions.cond2.slope_deg=60", "conditions.cond2.slope_deg"),

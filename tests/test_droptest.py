@@ -36,7 +36,7 @@ def test_equal_pad_heights_level_and_equal_legs(reference_cfg):
 def test_pad_heights_set_the_least_squares_tilt(reference_cfg):
     # Pads on +x, +y, -x, -y at radius r: the pad plane's gradient is ((h0-h2)/2r, (h1-h3)/2r).
     heights = [0.14, 0.10, 0.06, 0.10]
-    result = droptest(_drop_cfg(reference_cfg, heights), duration=0.02)
+    result = droptest(_drop_cfg(reference_cfg, heights), duration=0.2)  # long enough to touch down
     traj = result.simulation.trajectory
     mean_pad = np.mean(traj.pad_distance[0])
     assert mean_pad == pytest.approx(np.mean(heights), abs=1e-6)

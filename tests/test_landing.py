@@ -104,6 +104,11 @@ def two_coordinate_landing(cfg, v_down, t_end):
     Written from docs/model.md alone (nothing from rlv_mujoco but the config values): four identical
     legs, the lower mass m (inertia I) at the shell end C, the pillar A->C carrying the damper,
     the pad a sphere at C on level ground at height 0. phi is the shell angle from straight up.
+    Friction is ideal Coulomb friction with sticking, the law the stepping's stick state stands for
+    (docs/friction.md): while the pad slides radially it feels mu(s) F_n against its slip (mu_static
+    up to v_static, the STEP to mu_dynamic beyond); when it stops, it stays stuck (phi frozen) as
+    long as the friction that holds it stays within mu_static F_n. Each phase is integrated
+    separately and ends at an event: the pad stops, or sticking needs more than mu_static F_n.
     """
     veh, leg, d, c = cfg.vehicle, cfg.leg, cfg.damper, cfg.contact
     big_m, m, inertia, g, r = veh.mass, leg.lower_mass, leg.lower_inertia, veh.gravity, leg.pad_radius
@@ -130,29 +135,42 @@ def two_coordinate_landing(cfg, v_down, t_end):
         u = min(max((x - x0) / (x1 - x0), 0.0), 1.0)
         return h0 + (h1 - h0) * u * u * (3 - 2 * u)
 
-    def rhs(t, y, with_force=False):
+    def dynamics(y, phase):
+        """(zdd, phidd, strut, stroke, fn, ft): ``phase`` is "stick" or the slip's sign (+1, -1)."""
         z, phi, zd, phid = y
         length, dl = pillar(phi)
         strut = damper(lock - length, -dl * phid)
         cy = z - veh.cg_height + yb + l * math.cos(phi)
         q, qd = r - cy, -(zd - l * math.sin(phi) * phid)
-        slip = l * math.cos(phi) * phid  # the pad slides radially as the leg folds
         fn = max(0.0, c.stiffness * q**c.exponent + cubic(q, 0, 0, c.depth, c.damping) * qd) if q > 0 else 0.0
-        s = abs(slip)
-        if s <= c.v_static:
-            mu = -cubic(s, -c.v_static, c.mu_static, c.v_static, -c.mu_static)
-        elif s < c.v_dynamic:
-            mu = cubic(s, c.v_static, c.mu_static, c.v_dynamic, c.mu_dynamic)
-        else:
-            mu = c.mu_dynamic
-        ft = -mu * fn * math.copysign(1.0, slip) if s > 0 else 0.0
         q_z = -(big_m + 4 * m) * g + 4 * fn + 4 * m * l * math.cos(phi) * phid**2
-        q_phi = 4 * (strut * dl - fn * l * math.sin(phi) + ft * l * math.cos(phi) + m * g * l * math.sin(phi))
+        q_phi = 4 * (strut * dl - fn * l * math.sin(phi) + m * g * l * math.sin(phi))  # less friction
         mass = np.array([[big_m + 4 * m, -4 * m * l * math.sin(phi)], [-4 * m * l * math.sin(phi), 4 * (m * l * l + inertia)]])
-        zdd, phidd = np.linalg.solve(mass, [q_z, q_phi])
-        if with_force:
-            return zdd, strut, lock - length, z - veh.cg_height
-        return [zd, phid, zdd, phidd]
+        if phase == "stick":  # phi held: z alone moves, and friction is what holds phi
+            zdd = q_z / mass[0, 0]
+            ft = (mass[1, 0] * zdd - q_phi) / (4 * l * math.cos(phi))
+            return zdd, 0.0, strut, lock - length, fn, ft
+        s = abs(l * math.cos(phi) * phid)
+        mu = c.mu_static if s <= c.v_static else (cubic(s, c.v_static, c.mu_static, c.v_dynamic, c.mu_dynamic) if s < c.v_dynamic else c.mu_dynamic)
+        ft = -mu * fn * phase
+        zdd, phidd = np.linalg.solve(mass, [q_z, q_phi + 4 * ft * l * math.cos(phi)])
+        return zdd, phidd, strut, lock - length, fn, ft
+
+    def after_stop(y):
+        """The phase that follows the pad at rest: stuck if friction can hold it, else sliding the
+        way the unbalanced load pushes it (against the friction that would hold it)."""
+        _, _, _, _, fn, ft = dynamics(y, "stick")
+        return "stick" if fn > 0 and abs(ft) <= c.mu_static * fn else (-1.0 if ft > 0 else 1.0)
+
+    def lets_go(t, y):
+        _, _, _, _, fn, ft = dynamics(y, "stick")
+        return c.mu_static * fn - abs(ft)
+
+    def stops(t, y):  # the pad's radial slip speed
+        return l * math.cos(y[1]) * y[3]
+
+    lets_go.terminal = stops.terminal = True
+    lets_go.direction = -1.0  # the holding friction grows past mu_static F_n
 
     # Start: strut at lock equilibrium (strut force zero), pad just touching, falling at v_down.
     s_eq = -d.air_area * (d.p0 - d.p_atm) / d.stop_stiffness
@@ -162,17 +180,40 @@ def two_coordinate_landing(cfg, v_down, t_end):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if pillar(mid)[0] < lock - s_eq else (lo, mid)
     phi0 = 0.5 * (lo + hi)
-    z0 = r + veh.cg_height - yb - l * math.cos(phi0)
-    sol = solve_ivp(rhs, (0, t_end), [z0, phi0, -v_down, 0.0], method="LSODA", rtol=1e-9, atol=1e-11,
-                    max_step=2e-5, dense_output=True)
-    assert sol.success
+    y, t0, segments = np.array([r + veh.cg_height - yb - l * math.cos(phi0), phi0, -v_down, 0.0]), 0.0, []
+    phase = 1.0  # at touchdown the leg folds and its pad starts sliding outward
+    while t0 < t_end - 1e-12:
+        def rhs(t, y):
+            zdd, phidd = dynamics(y, phase)[:2]
+            return [y[2], 0.0 if phase == "stick" else y[3], zdd, phidd]
+
+        stops.direction = 0.0 if phase == "stick" else -phase  # the slip comes back through 0
+        sol = solve_ivp(rhs, (t0, t_end), y, method="LSODA", rtol=1e-9, atol=1e-11, max_step=2e-5,
+                        dense_output=True, events=lets_go if phase == "stick" else stops)
+        assert sol.success
+        segments.append((t0, sol.t[-1], sol.sol, phase))
+        t0, y = sol.t[-1], sol.y[:, -1].copy()
+        if phase == "stick":
+            _, _, _, _, _, ft = dynamics(y, "stick")
+            phase = -1.0 if ft > 0 else 1.0
+        else:
+            y[3] = 0.0
+            phase = after_stop(y)
+        assert len(segments) < 1000, "the phases chatter"
     t = np.arange(0, t_end, 1e-5)
-    samples = np.array([rhs(ti, sol.sol(ti), with_force=True) for ti in t])
+    samples = []
+    for t_start, t_stop, solution, phase in segments:
+        for ti in t[(t >= t_start) & (t < t_stop)]:
+            y = solution(ti)
+            zdd, _, strut, stroke, _, _ = dynamics(y, phase)
+            samples.append((zdd, strut, stroke, y[0] - veh.cg_height))
+    samples = np.array(samples)
     return {
         "a_max": np.abs(samples[:, 0]).max(),
         "f_max": samples[:, 1].max(),
         "s_max": samples[:, 2].max(),
         "c_min": samples[:, 3].min(),
+        "phases": [p for _, _, _, p in segments],
     }
 
 
@@ -180,23 +221,44 @@ def test_second_vehicle_matches_independent_two_coordinate_model(reference_cfg):
     cfg = with_overrides(reference_cfg, SECOND_VEHICLE)
     t_end = 0.4
     expected = two_coordinate_landing(cfg, 3.0, t_end)
-    got = simulate(cfg, "cond1", timestep=1e-4, duration=t_end)
+    got = simulate(cfg, "cond1", timestep=1e-4, duration=t_end, extend=False)
     assert got.s_max > 0.05  # a real stroke, not a bounce off the lock
-    # Semi-implicit Euler at 1e-4 s is first-order: about 0.1 % low on the peaks (measured 2026-12-14).
+    assert "stick" in expected["phases"]  # the pads do stick: the stick state is exercised
+    # Semi-implicit Euler at 1e-4 s is first-order: about 0.1 % low on the peaks (measured 2026-12-15,
+    # with the stick state against ideal Coulomb sticking: a_max -0.11 %, f_max -0.08 %, s_max +0.03 %).
     assert got.a_max == pytest.approx(expected["a_max"], rel=0.005)
     assert got.f_max == pytest.approx(expected["f_max"], rel=0.005)
     assert got.s_max == pytest.approx(expected["s_max"], rel=0.001)
     assert got.c_min == pytest.approx(expected["c_min"], rel=0.0005)
 
 
-@pytest.mark.parametrize("condition", ["cond2", "droptest"])
-def test_native_laws_match_the_python_laws(reference_cfg, condition):
-    """native/laws.c runs the same laws as the Python callbacks: the same trajectory, bit for bit
-    on this machine (allowing for last-bit libm differences elsewhere)."""
-    python = simulate(reference_cfg, condition, duration=0.3, native=False)
-    native = simulate(reference_cfg, condition, duration=0.3, native=True)
+NATIVE_CASES = {  # case: (overrides, condition, duration)
+    "cond2": ({}, "cond2", 0.3),
+    "droptest": ({}, "droptest", 0.3),
+    # a height field: the triangle search under the pads
+    "rough": ({"ground": {"kind": "hfield", "size": [6.0, 6.0], "resolution": 0.1, "amplitude": 0.05,
+                          "wavelength": 0.5, "seed": 1}}, "cond2", 0.3),
+    # leaning 44 deg between legs 0 and 1 it tips and its hull hits the ground at about 2 s
+    "hull": ({"conditions.cond1.pitch_deg": 44.0, "conditions.cond1.pitch_heading_deg": 45.0,
+              "conditions.cond1.v_vertical": 1.0}, "cond1", 2.2),
+    "three legs": ({"vehicle.legs": 3, "conditions.droptest.pad_heights": [0.1, 0.12, 0.08]}, "droptest", 0.3),
+}
+
+
+@pytest.mark.parametrize("case", list(NATIVE_CASES))
+def test_native_laws_match_the_python_laws(reference_cfg, case):
+    """native/laws.c runs the same laws as the Python callbacks (pads and hull on a plane or a
+    height field, the stick state, any leg count): the same trajectory, bit for bit on this
+    machine (allowing for last-bit libm differences elsewhere)."""
+    overrides, condition, duration = NATIVE_CASES[case]
+    cfg = with_overrides(reference_cfg, overrides) if overrides else reference_cfg
+    python = simulate(cfg, condition, duration=duration, native=False, extend=False)
+    native = simulate(cfg, condition, duration=duration, native=True, extend=False)
+    if case == "hull":
+        assert np.any(native.trajectory.body_distance < 0.0)
     a, b = python.trajectory.as_arrays(), native.trajectory.as_arrays()
     for name in a:
         np.testing.assert_allclose(b[name], a[name], rtol=1e-9, atol=1e-9, err_msg=name)
-    assert native.energy["dissipated_contact"] == pytest.approx(python.energy["dissipated_contact"], rel=1e-9)
+    for term in ("dissipated_contact", "stored_friction"):
+        assert native.energy[term] == pytest.approx(python.energy[term], rel=1e-9, abs=1e-9)
     assert mujoco.get_mjcb_control() is None and mujoco.get_mjcb_act_bias() is None

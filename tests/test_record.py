@@ -39,12 +39,12 @@ def cfg():
 
 @pytest.fixture(scope="module")
 def landing(cfg):
-    return simulate(cfg, "cond1", duration=0.1)
+    return simulate(cfg, "cond1", duration=0.1, extend=False)
 
 
 @pytest.fixture(scope="module")
 def sloped_landing(cfg):
-    return simulate(cfg, "cond2", duration=0.1)
+    return simulate(cfg, "cond2", duration=0.1, extend=False)
 
 
 def read_entities(path) -> dict[str, list]:
@@ -167,13 +167,13 @@ def tilted_landing(cfg):
     """A landing begun 25 deg nose-down toward between legs 0 and 1: one pad touches first, the
     body turns and the hinges move, so a quaternion-order or hinge-axis slip would show."""
     tilted = with_overrides(cfg, {"conditions.cond2.pitch_deg": 25.0, "conditions.cond2.pitch_heading_deg": 40.0})
-    return tilted, simulate(tilted, "cond2", duration=0.15)
+    return tilted, simulate(tilted, "cond2", duration=0.15, extend=False)
 
 
 @pytest.mark.parametrize("native", [True, False])
 def test_recorded_hard_points_match_kinematics_worked_by_hand(tilted_landing, native):
     cfg, _ = tilted_landing
-    traj = simulate(cfg, "cond2", duration=0.15, native=native).trajectory
+    traj = simulate(cfg, "cond2", duration=0.15, native=native, extend=False).trajectory
     hinges = traj.qpos[:, 7:11]
     assert np.ptp(hinges, axis=0).max() > 0.01  # the hinges do move (rad)
     tilt = Rotation.from_quat(traj.qpos[:, 3:7], scalar_first=True).magnitude()
@@ -214,7 +214,7 @@ def test_height_field_ground_is_drawn_as_its_surface(cfg, tmp_path):
 
     rough = with_overrides(cfg, {"ground": {"kind": "hfield", "size": [6.0, 6.0], "resolution": 0.25,
                                             "amplitude": 0.05, "wavelength": 1.5, "seed": 3}})
-    landing = simulate(rough, "cond2", duration=0.05)
+    landing = simulate(rough, "cond2", duration=0.05, extend=False)
     entities = read_entities(record.record_landing(rough, landing, tmp_path / "rough.rrd"))
     vertices = np.array(static_value(entities["/world/ground"], "Mesh3D:vertex_positions"))
     hmap = terrain.height_map(rough.ground)

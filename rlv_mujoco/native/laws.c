@@ -1,24 +1,27 @@
 /* The per-step force laws of docs/model.md as native MuJoCo callbacks.
  *
- * The same laws as rlv_mujoco/forces.py (scalar_damper_law, scalar_contact_law) and the same
- * stepping as landing._Stepper, in C: MuJoCo's Python bindings install a ctypes function pointer
- * as mjcb_control / mjcb_act_bias without taking the GIL, so a landing costs little more than
+ * The same laws as rlv_mujoco/forces.py (scalar_damper_law, scalar_contact_law,
+ * scalar_stick_slip), the same ground as terrain.TerrainGrid and the same stepping as
+ * landing._Stepper, in C: MuJoCo's Python bindings install a ctypes function pointer as
+ * mjcb_control / mjcb_act_bias without taking the GIL, so a landing costs little more than
  * MuJoCo's own stepping. Tests check that both implementations give the same trajectory.
  *
  * No MuJoCo header is needed: landing.py hands over pointers to the MjData arrays it reads and
- * writes (they stay put for the life of an MjData) and to mj_geomDistance. The callbacks are
- * process-global like MuJoCo's own; landing.py installs them for one run under a lock.
+ * writes (they stay put for the life of an MjData). The ground distance is worked out here, not by
+ * MuJoCo's collision: a plane is one dot product, a height field an exact search of its triangles
+ * near the point. The callbacks are process-global like MuJoCo's own; landing.py installs them
+ * for one run under a lock.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
 #include <string.h>
 
-#define LEGS 4
+#define MAX_LEGS 8
+#define BODY_POINTS 2 /* the hull's bottom and top rims */
+#define MAX_POINTS (MAX_LEGS + BODY_POINTS)
 #define MAX_ACTUATORS 64
-
-typedef double (*geom_distance_fn)(const void *m, const void *d, int geom1, int geom2,
-                                   double distmax, double *fromto);
+#define RIM_BLEND 0.01 /* sin(tilt) below which a rim's contact point moves toward its centre */
 
 typedef struct {
     /* damper */
@@ -26,24 +29,34 @@ typedef struct {
     double stroke_limit, stop_stiffness, preload, lock_length;
     /* contact */
     double stiffness, exponent, damping, depth, mu_static, mu_dynamic, v_static, v_dynamic;
-    double dt, dist_max;
-    int nq, nv, steps, k, root, ground, touching;
-    int pads[LEGS], shells[LEGS], sites_c[LEGS];
+    double stick_stiffness, stick_damping, pad_radius, hull_radius, hull_half_length, dt;
+    /* ground frame to world: x = origin + rot x_local (rot row-major); local z is up */
+    double ground_origin[3], ground_rot[9];
+    /* height field in the ground frame (heights NULL: a plane, z_local = 0) */
+    double half_x, half_y, cell_x, cell_y, h_max;
+    const double *heights;
+    int nrow, ncol;
+    int nq, nv, legs, steps, k, root, body;
+    int shells[MAX_LEGS], sites_c[MAX_LEGS];
     int act_leg[MAX_ACTUATORS];
-    int hard_sites[3 * LEGS];  /* sites A0..A3, B0..B3, C0..C3 */
-    geom_distance_fn geom_distance;
+    int hard_sites[3 * MAX_LEGS]; /* sites A0.., B0.., C0.. */
     /* MjData arrays */
-    double *qpos, *qvel, *ten_length, *ten_velocity, *site_xpos, *cvel, *subtree_com, *xfrc;
-    /* records, (steps + 1) rows each; rec_sites (world A, B, C) may be NULL: not recorded */
+    double *qpos, *qvel, *ten_length, *ten_velocity, *site_xpos, *cvel, *subtree_com, *xfrc, *xipos, *xmat;
+    /* records, one row per step; rec_sites (world A, B, C) may be NULL: not recorded */
     double *rec_qpos, *rec_qvel, *rec_length, *rec_rate, *rec_strut, *rec_distance, *rec_contact;
     double *rec_sites;
-    double current[LEGS];
-    double contact_dissipated;
+    double current[MAX_LEGS];
+    double bristle[3 * MAX_POINTS]; /* stick-state deflection of each contact point, world */
+    int engaged[MAX_POINTS];
+    double contact_dissipated; /* work of contact damping and friction, J */
 } rlv_state;
 
 static rlv_state *state = NULL;
 
 void rlv_bind(rlv_state *s) { state = s; }
+
+/* landing.py checks its ctypes mirror of rlv_state against this */
+size_t rlv_state_size(void) { return sizeof(rlv_state); }
 
 static double damper_force(const rlv_state *s, double stroke, double rate) {
     double force;
@@ -59,6 +72,7 @@ static double damper_force(const rlv_state *s, double stroke, double rate) {
            + s->seal0 * tanh(rate / s->seal_v);
 }
 
+/* IMPACT normal force and the friction coefficient while slipping (forces.scalar_contact_law) */
 static void contact_law(const rlv_state *s, double q, double rate, double slip,
                         double *normal, double *mu) {
     double u = q / s->depth;
@@ -66,8 +80,7 @@ static void contact_law(const rlv_state *s, double q, double rate, double slip,
     double f = s->stiffness * pow(q, s->exponent) + s->damping * u * u * (3.0 - 2.0 * u) * rate;
     *normal = f < 0.0 ? 0.0 : f;
     if (slip <= s->v_static) {
-        u = (slip + s->v_static) / (2.0 * s->v_static);
-        *mu = -(s->mu_static - 2.0 * s->mu_static * u * u * (3.0 - 2.0 * u));
+        *mu = s->mu_static;
     } else if (slip < s->v_dynamic) {
         u = (slip - s->v_static) / (s->v_dynamic - s->v_static);
         *mu = s->mu_static + (s->mu_dynamic - s->mu_static) * u * u * (3.0 - 2.0 * u);
@@ -76,63 +89,254 @@ static void contact_law(const rlv_state *s, double q, double rate, double slip,
     }
 }
 
+/* --- the ground: terrain.TerrainGrid.distance, operation for operation --------------------- */
+
+static const double *closest_on_triangle(const double p[3], const double a[3], const double b[3],
+                                         const double c[3], double out[3]) {
+    double ab[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double ac[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double ap[3] = {p[0] - a[0], p[1] - a[1], p[2] - a[2]};
+    double d1 = ab[0] * ap[0] + ab[1] * ap[1] + ab[2] * ap[2];
+    double d2 = ac[0] * ap[0] + ac[1] * ap[1] + ac[2] * ap[2];
+    if (d1 <= 0.0 && d2 <= 0.0) return a;
+    double bp[3] = {p[0] - b[0], p[1] - b[1], p[2] - b[2]};
+    double d3 = ab[0] * bp[0] + ab[1] * bp[1] + ab[2] * bp[2];
+    double d4 = ac[0] * bp[0] + ac[1] * bp[1] + ac[2] * bp[2];
+    if (d3 >= 0.0 && d4 <= d3) return b;
+    double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) {
+        double v = d1 / (d1 - d3);
+        for (int j = 0; j < 3; j++) out[j] = a[j] + v * ab[j];
+        return out;
+    }
+    double cp[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
+    double d5 = ab[0] * cp[0] + ab[1] * cp[1] + ab[2] * cp[2];
+    double d6 = ac[0] * cp[0] + ac[1] * cp[1] + ac[2] * cp[2];
+    if (d6 >= 0.0 && d5 <= d6) return c;
+    double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) {
+        double w = d2 / (d2 - d6);
+        for (int j = 0; j < 3; j++) out[j] = a[j] + w * ac[j];
+        return out;
+    }
+    double va = d3 * d6 - d5 * d4;
+    if (va <= 0.0 && d4 - d3 >= 0.0 && d5 - d6 >= 0.0) {
+        double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        for (int j = 0; j < 3; j++) out[j] = b[j] + w * (c[j] - b[j]);
+        return out;
+    }
+    double denom = 1.0 / (va + vb + vc);
+    double v = vb * denom, w = vc * denom;
+    for (int j = 0; j < 3; j++) out[j] = a[j] + ab[j] * v + ac[j] * w;
+    return out;
+}
+
+static void unit_normal(const double a[3], const double b[3], const double c[3], double n[3]) {
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    n[0] = u[1] * v[2] - u[2] * v[1];
+    n[1] = u[2] * v[0] - u[0] * v[2];
+    n[2] = u[0] * v[1] - u[1] * v[0];
+    double norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    n[0] /= norm; n[1] /= norm; n[2] /= norm;
+}
+
+static int grid_index(double value, double half, double spacing, int cells) {
+    int i = (int)floor((value + half) / spacing);
+    if (i < 0) i = 0;
+    if (i > cells - 2) i = cells - 2;
+    return i;
+}
+
+#define H(r, c) (s->heights[(size_t)(r) * s->ncol + (c)])
+
+/* Signed distance from a ground-frame point to the height field and the outward normal there:
+ * exact wherever it is below `reach`, an upper bound (the height above the surface) farther. */
+static double surface_distance(const rlv_state *s, const double p[3], double reach, double n[3]) {
+    double gx = (p[0] + s->half_x) / (2.0 * s->half_x) * (s->ncol - 1);
+    double gy = (p[1] + s->half_y) / (2.0 * s->half_y) * (s->nrow - 1);
+    gx = fmin(fmax(gx, 0.0), s->ncol - 1.0);
+    gy = fmin(fmax(gy, 0.0), s->nrow - 1.0);
+    int c = (int)floor(gx), r = (int)floor(gy);
+    if (c > s->ncol - 2) c = s->ncol - 2;
+    if (r > s->nrow - 2) r = s->nrow - 2;
+    double u = gx - c, v = gy - r, h;
+    double h00 = H(r, c), h01 = H(r, c + 1), h10 = H(r + 1, c), h11 = H(r + 1, c + 1);
+    if (u >= v) h = h00 + (h01 - h00) * u + (h11 - h01) * v;
+    else h = h00 + (h11 - h10) * u + (h10 - h00) * v;
+    double g0 = p[2] - h;
+    if (p[2] - reach > s->h_max) { n[0] = 0.0; n[1] = 0.0; n[2] = 1.0; return g0; }
+    double rho = g0 >= 0.0 ? fmin(g0, reach) : -g0;
+    double dx = s->cell_x, dy = s->cell_y, hx = s->half_x, hy = s->half_y;
+    int c0 = grid_index(p[0] - rho, hx, dx, s->ncol), c1 = grid_index(p[0] + rho, hx, dx, s->ncol);
+    int r0 = grid_index(p[1] - rho, hy, dy, s->nrow), r1 = grid_index(p[1] + rho, hy, dy, s->nrow);
+    double best = g0 * g0, nearest[3] = {p[0], p[1], h}, face[3][3], scratch[3];
+    int found = 0;
+    for (int row = r0; row <= r1; row++) {
+        double y0 = -hy + row * dy, y1 = y0 + dy;
+        double gap_y = fmax(fmax(y0 - p[1], p[1] - y1), 0.0);
+        for (int col = c0; col <= c1; col++) {
+            double x0 = -hx + col * dx, x1 = x0 + dx;
+            double gap_x = fmax(fmax(x0 - p[0], p[0] - x1), 0.0);
+            double za = H(row, col), zb = H(row, col + 1), zc = H(row + 1, col + 1), zd = H(row + 1, col);
+            double lo = fmin(fmin(za, zb), fmin(zc, zd)), hi = fmax(fmax(za, zb), fmax(zc, zd));
+            double gap_z = fmax(fmax(lo - p[2], p[2] - hi), 0.0);
+            if (gap_x * gap_x + gap_y * gap_y + gap_z * gap_z >= best) continue;
+            double a[3] = {x0, y0, za}, b[3] = {x1, y0, zb}, cc[3] = {x1, y1, zc}, d[3] = {x0, y1, zd};
+            const double *tri[2][3] = {{a, b, cc}, {a, cc, d}};
+            for (int t = 0; t < 2; t++) {
+                const double *q = closest_on_triangle(p, tri[t][0], tri[t][1], tri[t][2], scratch);
+                double ex = p[0] - q[0], ey = p[1] - q[1], ez = p[2] - q[2];
+                double d2 = ex * ex + ey * ey + ez * ez;
+                if (d2 < best) {
+                    best = d2;
+                    memcpy(nearest, q, sizeof nearest);
+                    for (int j = 0; j < 3; j++) memcpy(face[j], tri[t][j], sizeof face[j]);
+                    found = 1;
+                }
+            }
+        }
+    }
+    double dist = sqrt(best);
+    if (dist > 1e-12) {
+        double sign = g0 >= 0.0 ? 1.0 : -1.0;
+        for (int j = 0; j < 3; j++) n[j] = sign * (p[j] - nearest[j]) / dist;
+    } else if (found) {
+        unit_normal(face[0], face[1], face[2], n);
+    } else {
+        double x0 = -hx + c * dx, y0 = -hy + r * dy;
+        double a[3] = {x0, y0, H(r, c)}, cc[3] = {x0 + dx, y0 + dy, H(r + 1, c + 1)};
+        double b[3] = {x0 + dx, y0, H(r, c + 1)}, d[3] = {x0, y0 + dy, H(r + 1, c)};
+        if (u >= v) unit_normal(a, b, cc, n);
+        else unit_normal(a, cc, d, n);
+    }
+    return g0 >= 0.0 ? dist : -dist;
+}
+
+/* Distance from a world point to the ground less `radius` (negative: penetrating) and the
+ * ground's outward unit normal there (world). */
+static double ground_distance(const rlv_state *s, const double p[3], double radius, double n[3]) {
+    const double *o = s->ground_origin, *R = s->ground_rot;
+    double d[3] = {p[0] - o[0], p[1] - o[1], p[2] - o[2]};
+    if (s->heights == NULL) {
+        n[0] = R[2]; n[1] = R[5]; n[2] = R[8];
+        return d[0] * n[0] + d[1] * n[1] + d[2] * n[2] - radius;
+    }
+    double local[3], nl[3];
+    for (int j = 0; j < 3; j++) local[j] = R[j] * d[0] + R[3 + j] * d[1] + R[6 + j] * d[2];
+    double dist = surface_distance(s, local, radius, nl);
+    for (int i = 0; i < 3; i++) n[i] = R[3 * i] * nl[0] + R[3 * i + 1] * nl[1] + R[3 * i + 2] * nl[2];
+    return dist - radius;
+}
+
+/* The lowest point (along the ground's up) of the hull's rim circle at end centre e, axis k. */
+static void rim_point(const rlv_state *s, const double e[3], const double k[3], double out[3]) {
+    const double *R = s->ground_rot;
+    double up[3] = {R[2], R[5], R[8]};
+    double along = up[0] * k[0] + up[1] * k[1] + up[2] * k[2];
+    double w[3] = {up[0] - along * k[0], up[1] - along * k[1], up[2] - along * k[2]};
+    double size = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    double scale = s->hull_radius / (size > RIM_BLEND ? size : RIM_BLEND);
+    for (int j = 0; j < 3; j++) out[j] = e[j] - scale * w[j];
+}
+
+/* --- contact -------------------------------------------------------------------------------- */
+
+/* Ground force (world) on contact point i at p with velocity v: IMPACT along the normal, the
+ * stick state tangentially (forces.scalar_stick_slip). */
+static void point_contact(rlv_state *s, int i, double dist, const double n[3], const double v[3],
+                          double force[3]) {
+    double *d = s->bristle + 3 * i;
+    if (dist >= 0.0) {
+        force[0] = force[1] = force[2] = 0.0;
+        d[0] = d[1] = d[2] = 0.0;
+        s->engaged[i] = 0;
+        return;
+    }
+    double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
+    double t[3] = {v[0] - vn * n[0], v[1] - vn * n[1], v[2] - vn * n[2]};
+    double slip = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+    double q = -dist, q_rate = -vn, normal, mu;
+    contact_law(s, q, q_rate, slip, &normal, &mu);
+    if (s->engaged[i]) { /* the deflection follows the point over the last step, in the tangent plane */
+        double dn = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
+        for (int j = 0; j < 3; j++) d[j] = d[j] + (t[j] * s->dt - dn * n[j]);
+    } else {
+        d[0] = d[1] = d[2] = 0.0;
+        s->engaged[i] = 1;
+    }
+    double f[3];
+    for (int j = 0; j < 3; j++) f[j] = -s->stick_stiffness * d[j] - s->stick_damping * t[j];
+    double size = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+    if (size > s->mu_static * normal) {
+        double ratio = mu * normal / size;
+        for (int j = 0; j < 3; j++) {
+            f[j] = ratio * f[j];
+            d[j] = -f[j] / s->stick_stiffness;
+        }
+    }
+    for (int j = 0; j < 3; j++) force[j] = normal * n[j] + f[j];
+    if (s->k <= s->steps - 1) { /* not the final record: its force never acts */
+        double spring = s->stiffness * pow(q, s->exponent);
+        double power = f[0] * t[0] + f[1] * t[1] + f[2] * t[2];
+        s->contact_dissipated += ((normal - spring) * q_rate - power) * s->dt;
+    }
+}
+
+static void point_velocity(const rlv_state *s, int bodyid, const double p[3], double v[3]) {
+    const double *w = s->cvel + 6 * bodyid, *com = s->subtree_com + 3 * s->root;
+    double r[3] = {p[0] - com[0], p[1] - com[1], p[2] - com[2]};
+    v[0] = w[3] + w[1] * r[2] - w[2] * r[1];
+    v[1] = w[4] + w[2] * r[0] - w[0] * r[2];
+    v[2] = w[5] + w[0] * r[1] - w[1] * r[0];
+}
+
 void rlv_control(const void *m, void *d) {
+    (void)m; (void)d;
     rlv_state *s = state;
     if (s == NULL || s->k > s->steps) return;
-    int k = s->k++;
+    int k = s->k, legs = s->legs, points = legs + BODY_POINTS;
     memcpy(s->rec_qpos + (size_t)k * s->nq, s->qpos, sizeof(double) * s->nq);
     memcpy(s->rec_qvel + (size_t)k * s->nv, s->qvel, sizeof(double) * s->nv);
     if (s->rec_sites != NULL) {
-        double *sites = s->rec_sites + (size_t)k * 3 * LEGS * 3;
-        for (int j = 0; j < 3 * LEGS; j++) memcpy(sites + 3 * j, s->site_xpos + 3 * s->hard_sites[j], sizeof(double) * 3);
+        double *sites = s->rec_sites + (size_t)k * 3 * legs * 3;
+        for (int j = 0; j < 3 * legs; j++) memcpy(sites + 3 * j, s->site_xpos + 3 * s->hard_sites[j], sizeof(double) * 3);
     }
-    for (int i = 0; i < LEGS; i++) {
+    for (int i = 0; i < legs; i++) {
         double length = s->ten_length[i], rate = s->ten_velocity[i];
-        s->rec_length[k * LEGS + i] = length;
-        s->rec_rate[k * LEGS + i] = rate;
+        s->rec_length[(size_t)k * legs + i] = length;
+        s->rec_rate[(size_t)k * legs + i] = rate;
         s->current[i] = damper_force(s, s->lock_length - length, -rate);
-        s->rec_strut[k * LEGS + i] = s->current[i];
+        s->rec_strut[(size_t)k * legs + i] = s->current[i];
     }
-    double fromto[LEGS][6], dist[LEGS];
-    int any = 0;
-    for (int i = 0; i < LEGS; i++) {
-        dist[i] = s->geom_distance(m, d, s->pads[i], s->ground, s->dist_max, fromto[i]);
-        s->rec_distance[k * LEGS + i] = dist[i];
-        if (dist[i] < 0.0) any = 1;
-    }
-    double *contact = s->rec_contact + (size_t)k * LEGS * 3;
-    memset(contact, 0, sizeof(double) * LEGS * 3);
-    if (!any && !s->touching) return;
-    const double *com = s->subtree_com + 3 * s->root;
-    for (int i = 0; i < LEGS; i++) {
-        double *applied = s->xfrc + 6 * s->shells[i];
-        applied[0] = applied[1] = applied[2] = 0.0;
-        if (dist[i] >= 0.0) continue;
+    double *distance = s->rec_distance + (size_t)k * points;
+    double *contact = s->rec_contact + (size_t)k * points * 3;
+    double n[3], v[3];
+    for (int i = 0; i < legs; i++) {
         const double *c = s->site_xpos + 3 * s->sites_c[i];
-        const double *g = fromto[i] + 3;  /* nearest points: pad, then ground */
-        double n[3] = {c[0] - g[0], c[1] - g[1], c[2] - g[2]};
-        double norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-        n[0] /= norm; n[1] /= norm; n[2] /= norm;
-        /* velocity of C from the shell's com-based velocity, as mj_objectVelocity does */
-        const double *w = s->cvel + 6 * s->shells[i];
-        double r[3] = {c[0] - com[0], c[1] - com[1], c[2] - com[2]};
-        double v[3] = {w[3] + w[1] * r[2] - w[2] * r[1], w[4] + w[2] * r[0] - w[0] * r[2],
-                       w[5] + w[0] * r[1] - w[1] * r[0]};
-        double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
-        double t[3] = {v[0] - vn * n[0], v[1] - vn * n[1], v[2] - vn * n[2]};
-        double slip = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
-        double q = -dist[i], q_rate = -vn, normal, mu;
-        contact_law(s, q, q_rate, slip, &normal, &mu);
-        double friction = slip > 0.0 ? mu * normal / slip : 0.0;
-        for (int j = 0; j < 3; j++) {
-            applied[j] = normal * n[j] - friction * t[j];
-            contact[3 * i + j] = applied[j];
-        }
-        /* power lost in the contact: normal force beyond the spring part, and friction */
-        double spring = s->stiffness * pow(q, s->exponent);
-        s->contact_dissipated += ((normal - spring) * q_rate + mu * normal * slip) * s->dt;
+        distance[i] = ground_distance(s, c, s->pad_radius, n);
+        if (distance[i] < 0.0) point_velocity(s, s->shells[i], c, v);
+        point_contact(s, i, distance[i], n, v, contact + 3 * i);
+        memcpy(s->xfrc + 6 * s->shells[i], contact + 3 * i, sizeof(double) * 3);
     }
-    s->touching = any;
+    const double *x = s->xipos + 3 * s->body, *R = s->xmat + 9 * s->body;
+    double axis[3] = {R[2], R[5], R[8]}, wrench[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    for (int e = 0; e < BODY_POINTS; e++) {
+        double end[3], p[3], *f = contact + 3 * (legs + e);
+        double side = e == 0 ? -s->hull_half_length : s->hull_half_length;
+        for (int j = 0; j < 3; j++) end[j] = x[j] + side * axis[j];
+        rim_point(s, end, axis, p);
+        distance[legs + e] = ground_distance(s, p, 0.0, n);
+        if (distance[legs + e] < 0.0) point_velocity(s, s->body, p, v);
+        point_contact(s, legs + e, distance[legs + e], n, v, f);
+        double r[3] = {p[0] - x[0], p[1] - x[1], p[2] - x[2]};
+        wrench[0] += f[0]; wrench[1] += f[1]; wrench[2] += f[2];
+        wrench[3] += r[1] * f[2] - r[2] * f[1];
+        wrench[4] += r[2] * f[0] - r[0] * f[2];
+        wrench[5] += r[0] * f[1] - r[1] * f[0];
+    }
+    memcpy(s->xfrc + 6 * s->body, wrench, sizeof wrench);
+    s->k = k + 1;
 }
 
 double rlv_act_bias(const void *m, const void *d, int actuator) {
@@ -140,6 +344,16 @@ double rlv_act_bias(const void *m, const void *d, int actuator) {
     rlv_state *s = state;
     if (s == NULL || actuator < 0 || actuator >= MAX_ACTUATORS || s->act_leg[actuator] < 0) return 0.0;
     return s->current[s->act_leg[actuator]];
+}
+
+/* Stored energy of the stick springs, J (landing.py adds it to the energy budget). */
+double rlv_stick_energy(const rlv_state *s) {
+    double energy = 0.0;
+    for (int i = 0; i < s->legs + BODY_POINTS; i++) {
+        const double *d = s->bristle + 3 * i;
+        energy += 0.5 * s->stick_stiffness * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    }
+    return energy;
 }
 
 /* An importable module, so setuptools builds this file for the platform like any extension;
