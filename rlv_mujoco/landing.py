@@ -51,7 +51,7 @@ ENERGY_ERROR_LIMIT = 0.01
 MAX_STEPS = 5_000_000  # steps of one landing (1000 s at the default timestep): its arrays fit in memory
 EXTENSION_FACTOR = 4  # a landing may run up to this many times its condition's duration
 EXTENSION_CHUNK = 0.25  # s, simulated between two looks at whether the landing has settled
-SETTLE_WINDOW = 0.2  # s, the stretch over which a settled landing keeps its pads and low energy
+SETTLE_WINDOW = 0.2  # s, the stretch over which a settled landing has its pads down and low energy
 SETTLE_ENERGY_FRACTION = 0.01  # kinetic energy left, as a fraction of the energy that tips it
 BODY_POINTS = 2  # ground contacts of the hull: the lowest points of its bottom and top rims
 RIM_BLEND = 0.01  # native/laws.c: sin(tilt) below which a rim's contact point moves to its centre
@@ -616,8 +616,9 @@ def tilt_deg(qpos: np.ndarray) -> np.ndarray:
 
 class _Judge:
     """Has the landing tipped (tilt past the tipping limit, or the hull on the ground) or settled
-    (at least three pads down over the last SETTLE_WINDOW, the centre of mass above their support
-    polygon, and kinetic energy below SETTLE_ENERGY_FRACTION of the energy stability margin)?"""
+    (at least three pads on the ground within the last SETTLE_WINDOW, the centre of mass above the
+    polygon of the pads, and kinetic energy below SETTLE_ENERGY_FRACTION of the energy stability
+    margin over that window)?"""
 
     def __init__(self, vm: VehicleModel, cfg: Config, ground: GroundFrame, timestep: float):
         veh = cfg.vehicle
@@ -641,14 +642,15 @@ class _Judge:
         if len(qpos) < self.window:
             return False
         recent = slice(len(qpos) - self.window, None)
-        standing = np.all(pad_distance[recent] < 0.0, axis=0)
-        if standing.sum() < 3:
+        if np.any(pad_distance[recent] < 0.0, axis=0).sum() < 3:  # standing: three pads down lately
             return False
         scratch, model = self.scratch, self.vm.model
         scratch.qpos[:] = qpos[-1]
         mujoco.mj_kinematics(model, scratch)
         mujoco.mj_comPos(model, scratch)
-        pads = scratch.site_xpos[list(self.vm.sites_c)][standing] - self.pad_offset
+        # Tipping is turning over an edge of the polygon of all the pads: a pad lifted off while
+        # the vehicle rocks catches it before it could turn over the diagonal it rocks about.
+        pads = scratch.site_xpos[list(self.vm.sites_c)] - self.pad_offset
         margin = stability.energy_stability_margin(pads, scratch.subtree_com[self.root], self.weight)
         energy = stability.rigid_kinetic_energy(qvel[recent], self.mass, self.inertia).max()
         return margin > 0.0 and energy < SETTLE_ENERGY_FRACTION * margin
