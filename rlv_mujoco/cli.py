@@ -234,7 +234,9 @@ def landing_rows(result, cfg) -> list[tuple[str, str, str]]:
         rows.append((f"leg {i}: " + " / ".join(e.name for e in per_leg),
                      " / ".join(e.display(leg[e.name]) for e in per_leg),
                      " / ".join(e.display_unit for e in per_leg)))
-    rows.append(("wall time (simulated time)", f"{result.wall_time:.3f}", f"s ({result.sim_time:g} s)"))
+    duration = cfg.condition(result.condition).duration
+    extended = f", extended from {duration:g} s" if result.sim_time > duration + 1e-9 else ""
+    rows.append(("wall time (simulated time)", f"{result.wall_time:.3f}", f"s ({result.sim_time:g} s{extended})"))
     return rows
 
 

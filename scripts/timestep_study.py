@@ -23,7 +23,7 @@ def run(cfg, cond):
     rows = {}
     for dt in LADDER:
         try:
-            rows[dt] = simulate(cfg, cond, timestep=dt, record=False).to_dict()
+            rows[dt] = simulate(cfg, cond, timestep=dt, record=False, extend=False).to_dict()
         except RlvError as exc:
             rows[dt] = {"error": str(exc)}
     return rows
