@@ -1,10 +1,11 @@
-"""The MJCF generator: a four-leg vehicle built with MuJoCo's model-editing API (MjSpec).
+"""The MJCF generator: a vehicle of 3 to 8 legs built with MuJoCo's model-editing API (MjSpec).
 
 Bodies and joints as docs/model.md describes: one free body (the upper mass, its frame origin at the
-CG, axes of the paper's leg 0: x toward leg 0, z up the axis); four shells hinged at B about the
-leg's tangential axis, each carrying the lumped lower mass at C; a spatial tendon A->C per leg
-driven by a user actuator (the damper); a pad sphere at C with MuJoCo's own contact switched off
-(contype = conaffinity = 0), and the ground. Hinge angle 0 is the deployed, locked leg.
+CG, axes of the paper's leg 0: x toward leg 0, z up the axis); one shell per leg (leg i at
+i * 360 / legs deg) hinged at B about the leg's tangential axis, each carrying the lumped lower
+mass at C; a spatial tendon A->C per leg driven by a user actuator (the damper); a pad sphere at
+C with MuJoCo's own contact switched off (contype = conaffinity = 0), and the ground. Hinge angle
+0 is the deployed, locked leg.
 """
 
 from __future__ import annotations
@@ -131,7 +132,8 @@ def build_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIM
     # has its z along the axis, so the axial moment goes to z.
     body.inertia = [veh.inertia[0], veh.inertia[2], veh.inertia[1]]
     body.explicitinertial = True
-    # Visual only: the body cylinder from the bottom plane up to twice the CG height.
+    # The body cylinder from the bottom plane up to twice the CG height; MuJoCo does not collide
+    # it: landing.py applies the ground law at its rims (docs/ground_contact.md).
     body.add_geom(
         name="hull",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
