@@ -91,8 +91,7 @@ class Vehicle:
     cg_height: float = _f("m", "(0, 200]", "Centre of mass above the origin O (centre of the bottom), along the axis.")
     inertia: tuple[float, float, float] = _f(
         "kg m^2", "(0, 1e11]", "Principal moments about the CG in the paper frame: x (lateral), y (axial), z (lateral).")
-    legs: int = _f("", "[3, 8]", "Number of legs, evenly spaced (leg i at i * 360/legs deg, leg 0 on +x). "
-                   "This version models four-leg vehicles only: other counts are refused.")
+    legs: int = _f("", "[3, 8]", "Number of legs, evenly spaced (leg i at i * 360/legs deg, leg 0 on +x).")
     gravity: float = _f("m/s^2", "(0, 30]", "Gravitational acceleration (9.81 on Earth, 3.71 on Mars, 1.62 on the Moon).")
 
 
@@ -187,10 +186,10 @@ class Condition:
     friction_scale: float = _f("", "[0, 10]", "Factor on contact.mu_static and mu_dynamic in this condition.",
                                default=1.0)
     pad_heights: tuple[float, ...] | None = _f(
-        "m", "[0, 10)", "A drop test instead of a touchdown: each footpad's height above the ground at release, "
+        "m", "[0, 100]", "A drop test instead of a touchdown: each footpad's height above the ground at release, "
         "legs 0, 1, ... (one per leg); the vehicle starts at rest. A drop condition takes only pad_heights, "
-        "duration and description. Each below 10 m for now: a higher release would be placed at the wrong "
-        "height.", default=None)
+        "duration and description. A release that touches nothing within the (extended) duration is an "
+        "error.", default=None)
 
     @property
     def is_drop(self) -> bool:

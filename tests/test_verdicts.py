@@ -281,5 +281,5 @@ def test_vehicle_with_other_leg_counts_lands_and_balances(reference_cfg, legs):
 
 def test_leg_counts_outside_three_to_eight_are_refused(reference_cfg):
     for legs in (2, 9):
-        with pytest.raises(ConfigError, match=r"vehicle\.legs: must be 3 to 8"):
+        with pytest.raises(ConfigError, match=r"vehicle\.legs: must be in \[3, 8\]"):
             with_overrides(reference_cfg, {"vehicle.legs": legs, "conditions.droptest.pad_heights": [0.1] * legs})
