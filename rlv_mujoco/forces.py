@@ -158,13 +158,25 @@ def slip_friction_coefficient(slip_speed, c: Contact, scale: float = 1.0):
     return scale * np.where(s <= c.v_static, c.mu_static, np.where(s < c.v_dynamic, mid, c.mu_dynamic))
 
 
-STICK_DAMPING_RATIO = 0.5  # of the stick spring on the footpad's lower mass
+# The stick spring on the footpad's lower mass: natural frequency times the timestep, damping ratio.
+# Semi-implicit Euler keeps such a spring stable while (omega dt)^2 + 4 zeta omega dt < 4, here up to
+# omega dt = 1.56: a margin of 1.56 in frequency, 2.4 in mass, for the couplings of a real leg.
+STICK_OMEGA_DT = 1.0
+STICK_DAMPING_RATIO = 0.25
 
 
-def stick_damping(stiffness: float, pad_mass: float) -> float:
-    """Damping (N s/m) of the stick spring: STICK_DAMPING_RATIO of critical on the footpad mass,
-    so a stuck pad does not ring (docs/friction.md)."""
-    return 2.0 * STICK_DAMPING_RATIO * math.sqrt(stiffness * pad_mass)
+def stick_constants(pad_mass: float, timestep: float) -> tuple[float, float]:
+    """Stiffness (N/m) and damping (N s/m) of the stick state: a spring that holds the footpad's
+    lower mass at a natural frequency of STICK_OMEGA_DT / timestep, STICK_DAMPING_RATIO damped.
+
+    The stick state stands for rigid (Coulomb) sticking; its spring is a numerical device, as stiff
+    as the step resolves, so that the landing converges to rigid sticking as the timestep goes to 0
+    (docs/friction.md).
+    """
+    if not (pad_mass > 0 and timestep > 0):
+        raise ValueError(f"pad_mass and timestep must be > 0, got {pad_mass!r}, {timestep!r}")
+    omega = STICK_OMEGA_DT / timestep
+    return pad_mass * omega * omega, 2.0 * STICK_DAMPING_RATIO * pad_mass * omega
 
 
 def stick_slip_friction(bristle, slip_velocity, normal_force, mu_static: float, mu_slip, stiffness: float,

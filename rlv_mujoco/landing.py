@@ -290,17 +290,15 @@ def _installed_callbacks(control, act_bias, warnings: list[str]):
 # --- the run -----------------------------------------------------------------------------------
 
 
-def _contact_parameters(cfg: Config, cond: Condition) -> dict[str, float]:
+def _contact_parameters(cfg: Config, cond: Condition, timestep: float) -> dict[str, float]:
     """The ground law's constants, shared by the Python and the native stepping."""
     c, veh = cfg.contact, cfg.vehicle
-    # The stick spring is as stiff as the strut's stops, the stiffest spring the model already
-    # has on a footpad, so it asks no finer timestep (docs/friction.md).
+    stick_stiffness, stick_damping = forces.stick_constants(cfg.leg.lower_mass, timestep)
     return {
         "stiffness": c.stiffness, "exponent": c.exponent, "damping": c.damping, "depth": c.depth,
         "mu_static": c.mu_static * cond.friction_scale, "mu_dynamic": c.mu_dynamic * cond.friction_scale,
         "v_static": c.v_static, "v_dynamic": c.v_dynamic,
-        "stick_stiffness": cfg.damper.stop_stiffness,
-        "stick_damping": forces.stick_damping(cfg.damper.stop_stiffness, cfg.leg.lower_mass),
+        "stick_stiffness": stick_stiffness, "stick_damping": stick_damping,
         "pad_radius": cfg.leg.pad_radius, "hull_radius": veh.radius, "hull_half_length": veh.cg_height,
     }
 
@@ -322,7 +320,7 @@ class _Stepper:
         self.lock_length = lock_length
         self.damper = forces.scalar_damper_law(cfg.damper)
         self.contact = forces.scalar_contact_law(cfg.contact, cond.friction_scale)
-        self.param = _contact_parameters(cfg, cond)
+        self.param = _contact_parameters(cfg, cond, vm.model.opt.timestep)
         self.ground = ground
         self.steps, self.k = steps, 0
         self.act_leg = {actuator: leg for leg, actuator in enumerate(vm.actuators)}
@@ -530,7 +528,7 @@ class _NativeStepper:
             setattr(s, name, getattr(d, name))
         for name, value in forces.damper_coefficients(d).items():
             setattr(s, name, value)
-        for name, value in _contact_parameters(cfg, cond).items():
+        for name, value in _contact_parameters(cfg, cond, vm.model.opt.timestep).items():
             setattr(s, name, value)
         s.lock_length = self.lock_length = lock_length
         s.dt = vm.model.opt.timestep

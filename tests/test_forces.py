@@ -143,6 +143,11 @@ def test_scalar_stick_slip_matches_vectorised(dx, dy, vx, vy, normal, mu):
     assert math.hypot(*force) <= 0.6 * normal * (1 + 1e-12) + 1e-9  # never beyond the static cap
 
 
-def test_stick_damping_is_half_critical():
-    # 0.5 * 2 sqrt(1e8 * 50)
-    assert forces.stick_damping(1e8, 50.0) == pytest.approx(70710.678, rel=1e-6)
+def test_stick_constants_by_hand():
+    # 50 kg at dt = 2e-4 s: omega = 1 / 2e-4 = 5000 rad/s; k = 50 * 5000^2, c = 0.25 * 2 * 50 * 5000.
+    stiffness, damping = forces.stick_constants(50.0, 2e-4)
+    assert stiffness == pytest.approx(1.25e9) and damping == pytest.approx(1.25e5)
+    assert damping == pytest.approx(0.25 * 2.0 * math.sqrt(stiffness * 50.0))  # a quarter of critical
+    # semi-implicit Euler's stability bound for it, (omega dt)^2 + 4 zeta omega dt < 4: 2, half of it
+    omega_dt = math.sqrt(stiffness / 50.0) * 2e-4
+    assert omega_dt**2 + 4 * 0.25 * omega_dt == pytest.approx(2.0)
