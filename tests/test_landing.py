@@ -225,7 +225,7 @@ def test_second_vehicle_matches_independent_two_coordinate_model(reference_cfg):
     assert got.s_max > 0.05  # a real stroke, not a bounce off the lock
     assert "stick" in expected["phases"]  # the pads do stick: the stick state is exercised
     # Semi-implicit Euler at 1e-4 s is first-order: about 0.1 % low on the peaks (measured 2026-12-15,
-    # with the stick state against ideal Coulomb sticking: a_max -0.11 %, f_max -0.08 %, s_max +0.03 %).
+    # with the stick state against ideal Coulomb sticking: a_max -0.12 %, f_max -0.08 %, s_max -0.003 %).
     assert got.a_max == pytest.approx(expected["a_max"], rel=0.005)
     assert got.f_max == pytest.approx(expected["f_max"], rel=0.005)
     assert got.s_max == pytest.approx(expected["s_max"], rel=0.001)
