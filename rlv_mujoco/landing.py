@@ -632,6 +632,8 @@ class _Judge:
 
     def __call__(self, rec: dict[str, np.ndarray]) -> str | None:
         qpos, distance = rec["qpos"], rec["distance"]
+        if len(qpos) == 0:  # nothing simulated yet
+            return None
         if tilt_deg(qpos).max() >= self.tipping_limit or distance[:, self.legs:].min() < 0.0:
             return "tipped"
         return "settled" if self.settled(qpos, rec["qvel"], distance[:, : self.legs]) else None
