@@ -606,10 +606,19 @@ class _NativeStepper:
 # --- the verdict: settled, tipped or neither -------------------------------------------------------
 
 
-def tilt_deg(qpos: np.ndarray) -> np.ndarray:
-    """Angle (deg) of the body axis from its direction in the first row, for each row of qpos."""
-    axis = Rotation.from_quat(qpos[:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
-    return np.degrees(np.arccos(np.clip(axis @ axis[0], -1.0, 1.0)))
+def body_axis(qpos: np.ndarray) -> np.ndarray:
+    """The body's z axis (the vehicle axis) in the world, for each row of qpos: the third column
+    of the rotation matrix of the free joint's unit quaternion (w, x, y, z)."""
+    w, x, y, z = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
+    return np.column_stack([2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)])
+
+
+def tilt_deg(qpos: np.ndarray, initial_axis: np.ndarray | None = None) -> np.ndarray:
+    """Angle (deg) of the body axis from ``initial_axis`` (default: its direction in the first
+    row), for each row of qpos."""
+    axis = body_axis(qpos)
+    reference = axis[0] if initial_axis is None else initial_axis
+    return np.degrees(np.arccos(np.clip(axis @ reference, -1.0, 1.0)))
 
 
 class _Judge:
@@ -629,12 +638,19 @@ class _Judge:
         self.pad_offset = cfg.leg.pad_radius * np.asarray(ground.up)  # pad centre to its ground point
         self.scratch = mujoco.MjData(vm.model)
         self.root = int(vm.model.body_rootid[vm.body])
+        self.seen, self.initial_axis, self.tilt_max, self.hull_min = 0, None, 0.0, math.inf
 
     def __call__(self, rec: dict[str, np.ndarray]) -> str | None:
         qpos, distance = rec["qpos"], rec["distance"]
         if len(qpos) == 0:  # nothing simulated yet
             return None
-        if tilt_deg(qpos).max() >= self.tipping_limit or distance[:, self.legs:].min() < 0.0:
+        if self.initial_axis is None:
+            self.initial_axis = body_axis(qpos[:1])[0]
+        new = slice(self.seen, len(qpos))  # only the rows since the last look
+        self.tilt_max = max(self.tilt_max, float(tilt_deg(qpos[new], self.initial_axis).max()))
+        self.hull_min = min(self.hull_min, float(distance[new, self.legs:].min()))
+        self.seen = len(qpos)
+        if self.tilt_max >= self.tipping_limit or self.hull_min < 0.0:
             return "tipped"
         return "settled" if self.settled(qpos, rec["qvel"], distance[:, : self.legs]) else None
 
@@ -830,8 +846,7 @@ def _clearance(cfg: Config, vm: VehicleModel, qpos: np.ndarray) -> np.ndarray:
     """Smallest distance of the hull to the ground, per state (docs/model.md, c_min)."""
     if vm.ground_kind == "hfield":  # height of the rims above the terrain
         return terrain.rim_clearance_on_terrain(cfg, qpos, terrain.placed_height_map(vm.model, vm.ground))
-    axis = Rotation.from_quat(qpos[:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
-    return rim_clearance(cfg, qpos[:, 0:3], axis, vm.ground_normal)
+    return rim_clearance(cfg, qpos[:, 0:3], body_axis(qpos), vm.ground_normal)
 
 
 def _result(cfg: Config, vm: VehicleModel, condition: str, rec, stepper, verdict: str | None, timestep: float,
