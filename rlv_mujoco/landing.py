@@ -646,10 +646,11 @@ class _Judge:
             return None
         if self.initial_axis is None:
             self.initial_axis = body_axis(qpos[:1])[0]
-        new = slice(self.seen, len(qpos))  # only the rows since the last look
-        self.tilt_max = max(self.tilt_max, float(tilt_deg(qpos[new], self.initial_axis).max()))
-        self.hull_min = min(self.hull_min, float(distance[new, self.legs:].min()))
-        self.seen = len(qpos)
+        if self.seen < len(qpos):  # only the rows since the last look
+            new = slice(self.seen, len(qpos))
+            self.tilt_max = max(self.tilt_max, float(tilt_deg(qpos[new], self.initial_axis).max()))
+            self.hull_min = min(self.hull_min, float(distance[new, self.legs:].min()))
+            self.seen = len(qpos)
         if self.tilt_max >= self.tipping_limit or self.hull_min < 0.0:
             return "tipped"
         return "settled" if self.settled(qpos, rec["qvel"], distance[:, : self.legs]) else None
