@@ -107,10 +107,13 @@ def test_optimize_needs_a_fitted_doe(tmp_path):
     assert missing.exit_code == 2 and "doe.sqlite" in missing.output
 
 
-# Recorded from commit df4d222's code (before the study layer, the response registry and the
-# ASA split) with `rlv reproduce configs/reference.toml --quick --samples 26 --validate 0
-# --evals 60 -j 1`: the refactored code must give the same fronts, choices and tables.
-RECORDED = json.loads((Path(__file__).parent / "data" / "tiny_study_df4d222.json").read_text())
+# Recorded with `rlv reproduce configs/reference.toml --quick --samples 26 --validate 0 --evals 60
+# -j 1`: first from commit df4d222's code, so that the study layer, the response registry and the
+# ASA split had to give the same fronts, choices and tables (they did: that file is in the history,
+# tests/data/tiny_study_df4d222.json); re-recorded on 2026-12-15 when the landing verdicts changed
+# the landings themselves (the stick state of docs/friction.md moves every DOE landing slightly,
+# and the search follows). A change of the numbers here must be one that changes the physics.
+RECORDED = json.loads((Path(__file__).parent / "data" / "tiny_study.json").read_text())
 
 
 @pytest.mark.parametrize("algorithm", ["amga", "nsga2"])
