@@ -50,6 +50,7 @@ class Response:
     scale, display_unit, digits : a table shows ``value * scale`` in ``display_unit`` with
         ``digits`` decimals.
     read : how the value is read from a landing result (default: the attribute or key ``name``).
+    text : the value is a word, not a number (``outcome``).
     """
 
     name: str
@@ -65,6 +66,7 @@ class Response:
     display_unit: str = ""
     digits: int = 3
     read: Callable[[Any], Any] | None = None
+    text: bool = False
 
     def __post_init__(self):
         if self.sense is not None and self.sense not in SENSES:
@@ -126,7 +128,7 @@ LANDING_RESPONSES: tuple[Response, ...] = (
     Response("tilt_max_deg", "deg", "peak tilt", requirement="tipping_limit_deg", sense="max",
              worse="higher", display_unit="deg", digits=3),
     Response("stable", "", "stable (no tip-over)", sense="true"),
-    Response("outcome", "", "verdict (settled, tipped or unsettled)"),
+    Response("outcome", "", "verdict (settled, tipped or unsettled)", text=True),
     Response("energy_error", "", "energy budget error", scale=100.0, display_unit="%", digits=3),
 )
 

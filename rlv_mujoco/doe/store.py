@@ -39,6 +39,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import RlvError
+from ..responses import LANDING_RESPONSES
 from .evaluate import GEOMETRY_COLUMNS, LANDING_COLUMNS, RESPONSE_COLUMNS
 
 DATABASE_NAME = "doe.sqlite"
@@ -55,8 +56,11 @@ RESUME_KEYS = {
     "evaluator": "evaluator",
 }
 _FIXED_COLUMNS = ("sample", "condition", "status", "error", "wall_time")
-# Result columns that hold numbers (or NULL), besides the design variables.
-_NUMERIC_COLUMNS = frozenset(("sample", "wall_time") + LANDING_COLUMNS
+# Result columns that hold numbers (or NULL), besides the design variables; responses that are
+# words (outcome) do not.
+_WORDS = frozenset(r.name for r in LANDING_RESPONSES if r.text)
+_NUMERIC_COLUMNS = frozenset(("sample", "wall_time")
+                             + tuple(c for c in LANDING_COLUMNS if c not in _WORDS)
                              + tuple(c for c in GEOMETRY_COLUMNS if c != "geometry_reason"))
 # Meta values the store itself reads, and their JSON types.
 _META_TYPES = {"names": list, "conditions": list, "n_samples": int, "seed": int, "bounds": list}
