@@ -128,7 +128,7 @@ LANDING_RESPONSES: tuple[Response, ...] = (
     Response("tilt_max_deg", "deg", "peak tilt", requirement="tipping_limit_deg", sense="max",
              worse="higher", display_unit="deg", digits=3),
     Response("stable", "", "stable (no tip-over)", sense="true"),
-    Response("outcome", "", "verdict (settled, tipped or unsettled)", text=True),
+    Response("outcome", "", "verdict", text=True),  # settled, tipped or unsettled
     Response("energy_error", "", "energy budget error", scale=100.0, display_unit="%", digits=3),
 )
 
