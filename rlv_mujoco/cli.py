@@ -193,24 +193,20 @@ def geometry(
 def model(
     config: ConfigArg,
     output: Annotated[Path, typer.Option("-o", "--output", help="Where to write the MJCF (.xml)")],
-    condition: Annotated[Optional[str], typer.Option("-c", "--condition", help="Ground of this condition (default: level)")] = None,
+    condition: Annotated[Optional[str], typer.Option("-c", "--condition", help="Ground and keyframe of this condition (default: level ground, keyframes of the level-ground conditions)")] = None,
     set_: SetOpt = None,
 ) -> None:
-    """Write the generated MuJoCo model (MJCF), to open in MuJoCo's own viewer."""
-    from .geometry import geometry as compute
-    from .vehicle import model_xml
+    """Write the MuJoCo model (MJCF, native physics) that lands in stock MuJoCo and its viewer."""
+    from .native_model import model_xml
 
     cfg = _load(config, set_)
-    g = compute(cfg)
-    if not g.valid:
-        raise RlvError(f"invalid leg topology: {g.reason}")
-    cond = cfg.condition(condition) if condition else None
+    text = model_xml(cfg, condition)
     try:
         output.parent.mkdir(parents=True, exist_ok=True)
-        output.write_text(model_xml(cfg, cond))
+        output.write_text(text)
     except OSError as exc:
         raise RlvError(f"{output}: cannot write ({exc.strerror})") from None
-    out.print(f"model written to {output}")
+    out.print(f"model written to {output}; open it with: python -m mujoco.viewer --mjcf {output}")
 
 
 # --- one landing --------------------------------------------------------------------------------

@@ -286,6 +286,25 @@ class Ground:
                            "most 4 million cells.", default=0.1)
 
 
+PHYSICS_MODELS = ("callbacks", "native")
+
+
+@dataclass(frozen=True)
+class Physics:
+    """Which physics lands the vehicle (docs/native.md)."""
+
+    model: str = _f("", "any", "\"callbacks\": the paper's laws applied from this process at every step (the "
+                    "reference); \"native\": the struts as MuJoCo tendon springs, dampers and limits and the ground as "
+                    "MuJoCo's soft contact, so the model lands in stock MuJoCo (docs/native.md).",
+                    default="callbacks", choices=PHYSICS_MODELS)
+    air_fit_stroke: float | None = _f(
+        "m", "(0, 20]", "Native model: its air spring is a cubic fitted over strokes [0, this], and a second one "
+        "from there on toward damper.stroke_limit (default: requirements.stroke_max).", default=None)
+    contact_load: float | None = _f(
+        "N", "(0, 1e10]", "Native model: its contact spring follows IMPACT's k q^e up to this pad load (default: "
+        "twice the landed weight's share of a pad at requirements.accel_max).", default=None)
+
+
 @dataclass(frozen=True)
 class Config:
     vehicle: Vehicle
@@ -301,6 +320,7 @@ class Config:
     condition_space: ConditionSpace | None = None
     ground: Ground = field(default_factory=Ground)
     dispersion: Dispersion | None = None
+    physics: Physics = field(default_factory=Physics)
 
     def condition(self, name: str) -> Condition:
         if name not in self.conditions:
@@ -478,6 +498,8 @@ TABLES: tuple[TableDecl, ...] = (
               keys=_design_space_keys),
     TableDecl("ground", "The ground: a plane (default; sloped by each condition) or a height field. A plane takes "
               "no other key.", False, Ground, in_use=_ground_keys_in_use, absent_is_default=True),
+    TableDecl("physics", "Which physics lands the vehicle: the paper's laws as callbacks (default) or MuJoCo's own "
+              "mechanisms (the native model, docs/native.md).", False, Physics, absent_is_default=True),
 )
 
 # --- design variables ------------------------------------------------------------------------
@@ -760,6 +782,7 @@ def _build(tree: dict) -> Config:
     condition_space = _condition_space(tree["condition_space"]) if "condition_space" in tree else None
     ground = _ground(tree["ground"]) if "ground" in tree else Ground()
     dispersion = _dispersion(tree["dispersion"]) if "dispersion" in tree else None
+    physics = _section("physics", Physics, tree["physics"]) if "physics" in tree else Physics()
     raw = {k: v for k, v in tree.items()}
     return Config(
         conditions=conditions,
@@ -768,6 +791,7 @@ def _build(tree: dict) -> Config:
         condition_space=condition_space,
         ground=ground,
         dispersion=dispersion,
+        physics=physics,
         **sections,
     )
 

@@ -103,6 +103,7 @@ class LandingResult:
     sim_time: float           # simulated, s: the duration, or longer when the landing was extended
     energy: dict = field(default_factory=dict)
     trajectory: Trajectory | None = field(default=None, repr=False)
+    notes: list[str] = field(default_factory=list)  # where a model was used beyond its validity
 
     def to_dict(self) -> dict:
         out = {k: getattr(self, k) for k in ("condition",) + RESPONSE_KEYS}
@@ -162,10 +163,11 @@ class GroundFrame:
 # --- initial state -----------------------------------------------------------------------------
 
 
-def lock_hinge_angle(cfg: Config) -> float:
-    """Hinge angle (rad, from the deployed geometry) where the strut sits at lock equilibrium."""
+def lock_hinge_angle(cfg: Config, stroke: float | None = None) -> float:
+    """Hinge angle (rad, from the deployed geometry) where the strut sits at lock equilibrium
+    (or at ``stroke``, for a strut whose equilibrium differs: the native model's)."""
     geo = geometry(cfg)
-    target = geo.l_max - forces.lock_equilibrium_stroke(cfg.damper)
+    target = geo.l_max - (forces.lock_equilibrium_stroke(cfg.damper) if stroke is None else stroke)
     deployed = math.radians(geo.deploy_angle_deg)
 
     def residual(delta):
@@ -206,17 +208,18 @@ def _hull_distances(vm: VehicleModel, cfg: Config, ground: GroundFrame, data: mu
 
 
 def initial_state(vm: VehicleModel, cfg: Config, cond: Condition, ground: GroundFrame | None = None,
-                  name: str = "droptest") -> mujoco.MjData:
+                  name: str = "droptest", lock_stroke: float | None = None) -> mujoco.MjData:
     """Data at touchdown (or release, for a drop) as docs/model.md ("Landing conditions") sets it.
 
     At touchdown the lowest footpad just touches the ground, or the hull if it would be lower
     (the vehicle then lands on its body). A drop whose pad heights would put the hull inside the
-    ground is refused. ``name`` (the condition's) is for that message.
+    ground is refused. ``name`` (the condition's) is for that message; ``lock_stroke`` is the
+    struts' lock equilibrium when it is not the callback laws' one (the native model's).
     """
     model = vm.model
     ground = ground if ground is not None else GroundFrame(vm)
     data = mujoco.MjData(model)
-    hinge = lock_hinge_angle(cfg)
+    hinge = lock_hinge_angle(cfg, lock_stroke)
     for adr in vm.hinges:
         data.qpos[adr] = hinge
     data.qpos[0:3] = [0.0, 0.0, cfg.vehicle.cg_height + 2.0]
@@ -798,8 +801,13 @@ def simulate(
     and at most :data:`MAX_STEPS`: else a ValueError (a TypeError for a non-number), or a
     ConfigError naming the condition's duration when that is the cause. ``native=False`` runs the
     force laws as Python callbacks (the reference the native ones are tested against) instead of
-    the compiled ones.
+    the compiled ones. With ``[physics] model = "native"`` the landing runs in stock MuJoCo
+    instead (:func:`rlv_mujoco.native_model.simulate_native`).
     """
+    if cfg.physics.model == "native":
+        from .native_model import simulate_native  # it builds on this module
+
+        return simulate_native(cfg, condition, timestep=timestep, duration=duration, record=record, extend=extend)
     cond, nominal, steps = _run_length(cfg, condition, timestep, duration)
     _check_legs(cfg)
     geo = geometry(cfg)

@@ -194,7 +194,11 @@ def build_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIM
 
 
 def build(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP) -> VehicleModel:
-    spec = build_spec(cfg, cond, timestep)
+    return vehicle_model(build_spec(cfg, cond, timestep), cfg, cond)
+
+
+def vehicle_model(spec: mujoco.MjSpec, cfg: Config, cond: Condition | None = None) -> VehicleModel:
+    """Compile ``spec`` (:func:`build_spec`'s vehicle, or one derived from it) with its ids."""
     model = spec.compile()
     legs = range(cfg.vehicle.legs)
 
@@ -219,8 +223,3 @@ def build(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP
         ground_normal=condition_ground_normal(cond),
         ground_kind=cfg.ground.kind,
     )
-
-
-def model_xml(cfg: Config, cond: Condition | None = None) -> str:
-    """The generated MJCF, for MuJoCo's own viewer (``rlv model``)."""
-    return build(cfg, cond).xml()

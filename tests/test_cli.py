@@ -7,7 +7,7 @@ from typer.testing import CliRunner
 
 from rlv_mujoco.cli import app
 from rlv_mujoco.config import load_config
-from rlv_mujoco.vehicle import model_xml
+from rlv_mujoco.native_model import model_xml
 
 runner = CliRunner()
 
@@ -85,7 +85,8 @@ def test_model_command_writes_mjcf(reference_path, tmp_path):
     import mujoco
 
     model = mujoco.MjModel.from_xml_path(str(target))
-    assert model.nv == 10 and model.nu == 4 and model.ntendon == 4
+    # 6 (body) + 4 hinges + 4 ball-jointed footpads; four preload actuators, four pillars
+    assert model.nv == 6 + 4 + 4 * 3 and model.nu == 4 and model.ntendon == 4
 
 
 def test_conditions_needs_a_condition_space(reference_path, tmp_path):

@@ -1,0 +1,726 @@
+"""The native physics path: the landing carried by stock MuJoCo alone, no callbacks.
+
+The callback path (landing.py) applies the paper's laws from this process at every step, so its
+MJCF cannot land anywhere else. Here the same vehicle (vehicle.build_spec) carries MuJoCo's own
+mechanisms instead, derived from the config (docs/native.md has the mapping and its limits):
+
+- air spring: the pillar tendon's polynomial stiffness (a cubic fit of the polytropic law over
+  the stroke range) plus the preload, a constant-force actuator (affine bias) on the tendon;
+- orifice: the tendon's quadratic damping, the v|v| term of the compression orifice;
+- seal: the tendon's friction loss; lock and bottoming: the tendon's length limits;
+- ground: one explicit contact pair per pad (elliptic cone, Coulomb mu_dynamic), its solref and
+  solimp making a linear spring with IMPACT's damping ramp over the depth.
+
+Contacts, limits and the seal are soft constraints at a small impedance d. Their force is then
+(aref - a1) / R, with R = (1 - d) / d * diagApprox and a1 the constraint's acceleration: given
+direct (negative) solref values it is a spring-damper in newtons, whatever d, plus an added mass
+d / (1 - d) / diagApprox (a fraction of a kilogram here). diagApprox is MuJoCo's compile-time
+inverse weight of the body or tendon, read from the compiled model.
+
+Landings run through ``mujoco.rollout`` (C threads, no Python per step), one or many at a time.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import asdict, dataclass, replace
+from typing import Sequence
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+from scipy.optimize import brentq, least_squares
+from scipy.spatial.transform import Rotation
+
+from . import forces
+from .config import Condition, Config, apply_design
+from .errors import ConfigError, GeometryError, RlvError, SimulationError
+from .geometry import geometry
+from .landing import (
+    ENERGY_ERROR_LIMIT, LandingResult, Trajectory, initial_state as landing_initial_state, rim_clearance,
+)
+from .vehicle import TIMESTEP, VehicleModel, build_spec, condition_ground_normal, vehicle_model
+
+PENALTY_IMPEDANCE = 1e-3  # d of contacts, limits, seal at full depth: added mass d/(1-d) of theirs
+STICK_IMPEDANCE = 0.9  # d of the pad friction rows: sticking is near-hard, as in MuJoCo's default
+CONTACT_FIT_ERROR_LIMIT = 0.02  # largest error of the contact spring's fit, of its force at the fit load
+CONTACT_FIT_POINTS = 400
+AIR_FIT_ERROR_LIMIT = 0.05  # largest relative error of the air spring's cubic over its range
+AIR_FIT_POINTS = 400
+CONTACT_LOAD_FACTOR = 2.0  # the contact fit covers pad loads up to this times design_contact_load
+ROLL_MARGIN = 30.0  # rolling friction of the footpads, in units of the moment sliding friction puts on them
+SHELL_MASS_FRACTION = 1e-3  # of the lower mass, left on the shell when the footpad takes the rest
+# Per leg, in this order: tendon length and rate, the limits' force, the pad's ground distance,
+# its contact (CONTACT_FIELDS) and the world positions of A, B, C. Read back by sensor name.
+PAIRS_PER_PAD = 2  # the contact spring and the contact damper
+CONTACT_FIELDS = (  # MuJoCo writes them in its enum order: keep this one
+    ("found", mujoco.mjtConDataField.mjCONDATA_FOUND, 1),
+    ("force", mujoco.mjtConDataField.mjCONDATA_FORCE, 3),
+    ("dist", mujoco.mjtConDataField.mjCONDATA_DIST, 1),
+    ("normal", mujoco.mjtConDataField.mjCONDATA_NORMAL, 3),
+    ("tangent", mujoco.mjtConDataField.mjCONDATA_TANGENT, 3),
+    ("linvel", mujoco.mjtConDataField.mjCONDATA_LINVEL, 3),
+)
+_DISTANCE_CUTOFF = 0.5  # m, as the callback path caps its pad distances
+
+
+# --- the mapping (pure: numbers from the config) ------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NativeMapping:
+    """The native strut and ground, in SI units, as derived from a config and condition."""
+
+    lock_length: float           # m, pillar length at stroke 0 (deployed, locked)
+    air: tuple[float, float, float, float]  # F(S) = air[0] + air[1] S + air[2] S^2 + air[3] S^3, N
+    air_fit_stroke: float        # m, the fit covers strokes [0, this]
+    air_fit_error: float         # largest |fit / law - 1| over the fit range
+    oil: float                   # N s^2/m^2, F_oil = oil S'|S'| both ways (the compression orifice)
+    oil_extension_ratio: float   # the callback law's extension / compression coefficient
+    seal_force: float            # N, friction loss (the seal's breakout force)
+    seal_damping: float          # N s/m, slope of the seal's stick regime: F_s0 / seal_v
+    stop_stiffness: float        # N/m, both tendon limits
+    stroke_limit: float          # m
+    lock_stroke: float           # m, stroke where the native strut rests on its lock (force zero)
+    contact_solimp: tuple[float, float, float, float, float]  # MuJoCo's [dmin, dmax, width (m), midpoint, power]
+    contact_stiffness: float     # N/m: spring K (d/dmax)^2 q, d the impedance of solimp at q
+    contact_damping: float       # N s/m: damper C (d/dmax) q', d the impedance of damping_solimp
+    damping_solimp: tuple[float, float, float, float, float]  # ramps d/dmax from 0.1 to 1 over IMPACT's depth
+    contact_load: float          # N, the spring follows IMPACT's up to this pad load
+    contact_penetration: float   # m, IMPACT's penetration at contact_load: the fit's range
+    contact_fit_error: float     # largest |fit - k q^e| over the range, of k q^e at its top
+    friction: float              # MuJoCo's Coulomb coefficient: mu_dynamic * friction_scale
+    friction_damping: float      # N s/m, slope of the stick regime: friction * design load / v_static
+
+    def air_force(self, stroke):
+        return np.polynomial.polynomial.polyval(np.asarray(stroke, float), self.air)
+
+    def air_energy(self, stroke):
+        """Work stored in the fitted air spring from stroke 0."""
+        integral = np.polynomial.polynomial.polyint(self.air)
+        return np.polynomial.polynomial.polyval(np.asarray(stroke, float), integral)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def design_contact_load(cfg: Config) -> float:
+    """Pad load (N) with the landed mass decelerating at the acceleration requirement."""
+    mass = cfg.vehicle.mass + cfg.vehicle.legs * cfg.leg.lower_mass
+    return mass * (cfg.vehicle.gravity + cfg.requirements.accel_max) / cfg.vehicle.legs
+
+
+def impedance_ratio(penetration, solimp) -> np.ndarray:
+    """d(q) / dmax of MuJoCo's impedance curve (solimp) at ``penetration``."""
+    dmin, dmax, width, midpoint, power = solimp
+    x = np.clip(np.asarray(penetration, float) / width, 0.0, 1.0)
+    below = x**power / midpoint ** (power - 1.0)
+    above = 1.0 - (1.0 - x) ** power / (1.0 - midpoint) ** (power - 1.0)
+    return (dmin + np.where(x <= midpoint, below, above) * (dmax - dmin)) / dmax
+
+
+@functools.lru_cache(maxsize=16)
+def _unit_hertz_fit(exponent: float) -> tuple[tuple[float, ...], float]:
+    """MuJoCo's soft-contact spring K (d/dmax)^2 q fitted to q^exponent on q in [0, 1] (units of
+    the fit range): (K, dmin/dmax, width, midpoint, power) and the largest error. The impedance
+    is the only place MuJoCo lets the force grow faster than linearly with the penetration."""
+    q = np.linspace(0.0, 1.0, CONTACT_FIT_POINTS)
+    target = q**exponent
+
+    def residual(v):
+        stiffness, floor, width, midpoint, power = v
+        return stiffness * impedance_ratio(q, (floor, 1.0, width, midpoint, power)) ** 2 * q - target
+
+    lower = [1e-3, mujoco.mjMINIMP / PENALTY_IMPEDANCE, 0.05, mujoco.mjMINIMP, 1.0]
+    upper = [1e3, 1.0, 10.0, 1.0 - mujoco.mjMINIMP, 30.0]
+    fits = [least_squares(residual, [1.5, 0.5, 2.0, midpoint, power], bounds=(lower, upper))
+            for midpoint, power in ((1e-3, 8.0), (0.3, 3.0), (0.7, 1.5))]
+    best = min(fits, key=lambda fit: fit.cost)
+    return tuple(map(float, best.x)), float(np.max(np.abs(best.fun)))
+
+
+def _fit_air_spring(cfg: Config, top: float) -> tuple[tuple[float, ...], float]:
+    """Cubic through the preload at stroke 0, least squares over [0, top]; and its largest error."""
+    d = cfg.damper
+    stroke = np.linspace(0.0, top, AIR_FIT_POINTS)
+    law = forces.air_force(stroke, d)
+    preload = float(law[0])
+    basis = np.column_stack([stroke, stroke**2, stroke**3])
+    rest, *_ = np.linalg.lstsq(basis, law - preload, rcond=None)
+    coefficients = (preload, *map(float, rest))
+    fit = np.polynomial.polynomial.polyval(stroke, coefficients)
+    if np.any(np.diff(fit) <= 0.0):
+        raise ConfigError(
+            f"physics.air_fit_stroke: the cubic fit of the air spring over [0, {top:g}] m is not "
+            "rising throughout; use a shorter range or physics.model = \"callbacks\""
+        )
+    return coefficients, float(np.max(np.abs(fit / law - 1.0)))
+
+
+def native_mapping(cfg: Config, cond: Condition | None = None) -> NativeMapping:
+    """The native model's strut and ground for ``cfg`` (in ``cond``'s friction); a ConfigError
+    names what cannot be represented (docs/native.md)."""
+    d, c = cfg.damper, cfg.contact
+    if cfg.ground.kind != "plane":
+        raise ConfigError(
+            "ground.kind: the native model needs a plane ground (MuJoCo makes several contacts per "
+            "pad on a height field, each with the whole pad stiffness); use physics.model = \"callbacks\""
+        )
+    top = cfg.physics.air_fit_stroke or cfg.requirements.stroke_max
+    if top > d.stroke_limit:
+        raise ConfigError(
+            f"physics.air_fit_stroke: must not exceed damper.stroke_limit ({d.stroke_limit:g} m), got {top:g}"
+        )
+    air, error = _fit_air_spring(cfg, top)
+    if error > AIR_FIT_ERROR_LIMIT:
+        raise ConfigError(
+            f"physics.air_fit_stroke: the cubic fit of the air spring over [0, {top:g}] m is off by "
+            f"{100 * error:.1f} % (limit {100 * AIR_FIT_ERROR_LIMIT:g} %); use a shorter range or "
+            "physics.model = \"callbacks\""
+        )
+    coefficients = forces.damper_coefficients(d)
+    load = cfg.physics.contact_load or CONTACT_LOAD_FACTOR * design_contact_load(cfg)
+    penetration = (load / c.stiffness) ** (1.0 / c.exponent)
+    (unit_stiffness, floor, width, midpoint, power), contact_error = _unit_hertz_fit(float(c.exponent))
+    if contact_error > CONTACT_FIT_ERROR_LIMIT:
+        raise ConfigError(
+            f"contact.exponent: MuJoCo's soft contact cannot follow IMPACT's k q^{c.exponent:g} (its best "
+            f"fit is off by {100 * contact_error:.1f} % of the force, limit {100 * CONTACT_FIT_ERROR_LIMIT:g} %); "
+            "use physics.model = \"callbacks\""
+        )
+    solimp = (floor * PENALTY_IMPEDANCE, PENALTY_IMPEDANCE, width * penetration, midpoint, power)
+    scale = 1.0 if cond is None else cond.friction_scale
+    # The strut's rest: fitted air spring against the lock's stiffness (stroke < 0).
+    lock_stroke = brentq(lambda s: float(np.polynomial.polynomial.polyval(s, air)) + d.stop_stiffness * s,
+                         -2.0 * air[0] / d.stop_stiffness, 0.0, xtol=1e-15)
+    return NativeMapping(
+        lock_length=geometry(cfg).l_max,
+        air=air,
+        air_fit_stroke=top,
+        air_fit_error=error,
+        oil=coefficients["oil_comp"],
+        oil_extension_ratio=coefficients["oil_ext"] / coefficients["oil_comp"],
+        seal_force=coefficients["seal0"],
+        seal_damping=coefficients["seal0"] / d.seal_v,
+        stop_stiffness=d.stop_stiffness,
+        stroke_limit=d.stroke_limit,
+        lock_stroke=lock_stroke,
+        contact_solimp=solimp,
+        contact_stiffness=unit_stiffness * c.stiffness * penetration ** (c.exponent - 1.0),
+        contact_damping=c.damping,
+        damping_solimp=(mujoco.mjMINIMP, PENALTY_IMPEDANCE, c.depth, 0.5, 2.0),
+        contact_load=load,
+        contact_penetration=penetration,
+        contact_fit_error=contact_error,
+        friction=c.mu_dynamic * scale,
+        friction_damping=c.mu_dynamic * scale * design_contact_load(cfg) / c.v_static,
+    )
+
+
+def penalty_solref(stiffness: float, damping: float, inverse_weight: float,
+                   impedance: float = PENALTY_IMPEDANCE) -> list[float]:
+    """Direct solref (-K, -B) whose soft constraint at ``impedance`` pushes with ``stiffness``
+    (N/m) and ``damping`` (N s/m) on a body or tendon of compile-time ``inverse_weight``."""
+    scale = (1.0 - impedance) * inverse_weight
+    return [-stiffness * scale, -damping * scale]
+
+
+# --- the MuJoCo model -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NativeVehicle:
+    """A compiled native model, its mapping and where its sensors write."""
+
+    vm: VehicleModel
+    mapping: NativeMapping
+    sensors: dict  # sensor name -> slice of sensordata
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self.vm.model
+
+    def xml(self) -> str:
+        return self.vm.spec.to_xml()
+
+
+def _stick_impratio() -> float:
+    # R_friction = R_normal / impratio: this makes the friction rows' impedance STICK_IMPEDANCE
+    # where the normal rows' is PENALTY_IMPEDANCE.
+    return (1.0 - PENALTY_IMPEDANCE) / PENALTY_IMPEDANCE * STICK_IMPEDANCE / (1.0 - STICK_IMPEDANCE)
+
+
+def _flat(impedance: float) -> list[float]:
+    return [impedance, impedance, 0.001, 0.5, 2.0]
+
+
+def _add_sensors(spec: mujoco.MjSpec, legs: int) -> None:
+    obj, sensor = mujoco.mjtObj, mujoco.mjtSensor
+    contact_bits = sum(1 << int(field) for _, field, _ in CONTACT_FIELDS)
+    for i in range(legs):
+        for name, kind in (("length", sensor.mjSENS_TENDONPOS), ("rate", sensor.mjSENS_TENDONVEL),
+                           ("limit", sensor.mjSENS_TENDONLIMITFRC)):
+            spec.add_sensor(name=f"{name}{i}", type=kind, objtype=obj.mjOBJ_TENDON, objname=f"pillar{i}")
+        spec.add_sensor(name=f"distance{i}", type=sensor.mjSENS_GEOMDIST, objtype=obj.mjOBJ_GEOM,
+                        objname=f"pad{i}", reftype=obj.mjOBJ_GEOM, refname="ground", cutoff=_DISTANCE_CUTOFF)
+        # both contacts (the spring's and the damper's: num 2, by distance: reduce 1) of pad i
+        spec.add_sensor(name=f"contact{i}", type=sensor.mjSENS_CONTACT, objtype=obj.mjOBJ_GEOM,
+                        objname=f"pad{i}", reftype=obj.mjOBJ_GEOM, refname="ground",
+                        intprm=[contact_bits, 1, PAIRS_PER_PAD])
+        for point in "ABC":
+            spec.add_sensor(name=f"{point}{i}pos", type=sensor.mjSENS_FRAMEPOS, objtype=obj.mjOBJ_SITE,
+                            objname=f"{point}{i}")
+
+
+def _strut(spec: mujoco.MjSpec, i: int, mapping: NativeMapping) -> None:
+    """Leg i's pillar as a MuJoCo tendon: spring, damper, seal, limits; the preload actuator."""
+    tendon = spec.tendon(f"pillar{i}")
+    _, c1, c2, c3 = mapping.air
+    # MuJoCo's tendon spring pushes -x (k + p0 x + p1 x^2) with x = length - springlength = -S
+    tendon.stiffness = [c1, -c2, c3]
+    tendon.springlength = [mapping.lock_length, mapping.lock_length]
+    # and its damper -v (b + p0 |v| + p1 v^2) with v = -S': the orifice's S'|S'|
+    tendon.damping = [0.0, mapping.oil, 0.0]
+    tendon.frictionloss = mapping.seal_force
+    tendon.solimp_friction = _flat(PENALTY_IMPEDANCE)
+    tendon.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    tendon.range = [mapping.lock_length - mapping.stroke_limit, mapping.lock_length]
+    tendon.solimp_limit = _flat(PENALTY_IMPEDANCE)
+    actuator = spec.actuator(f"damper{i}")
+    actuator.name = f"preload{i}"
+    actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    actuator.biasprm = [mapping.air[0]] + [0.0] * 9
+
+
+def _footpad(spec: mujoco.MjSpec, i: int, cfg: Config) -> None:
+    """Move leg i's pad sphere and lower mass from the shell onto a footpad body on a ball joint
+    at C, as model.md's footpad sits: its rolling friction keeps it from rolling, so the ground
+    acts on the leg at C and the slip is C's (the callback law's assumptions)."""
+    shell = spec.body(f"shell{i}")
+    pad = spec.geom(f"pad{i}")
+    centre, size, rgba = list(pad.pos), list(pad.size), list(pad.rgba)
+    spec.delete(pad)
+    # the shell keeps a token mass: MuJoCo wants mass on every moving body
+    shell.mass = SHELL_MASS_FRACTION * cfg.leg.lower_mass
+    shell.inertia = [SHELL_MASS_FRACTION * cfg.leg.lower_inertia] * 3
+    foot = shell.add_body(name=f"foot{i}", pos=centre)
+    foot.add_joint(name=f"ankle{i}", type=mujoco.mjtJoint.mjJNT_BALL, pos=[0.0, 0.0, 0.0])
+    foot.mass = (1.0 - SHELL_MASS_FRACTION) * cfg.leg.lower_mass
+    foot.ipos = [0.0, 0.0, 0.0]
+    foot.inertia = [(1.0 - SHELL_MASS_FRACTION) * cfg.leg.lower_inertia] * 3
+    foot.explicitinertial = True
+    foot.add_geom(name=f"pad{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=size, rgba=rgba,
+                  contype=0, conaffinity=0)
+
+
+def _ground_pairs(spec: mujoco.MjSpec, i: int, mapping: NativeMapping, pad_radius: float) -> None:
+    """Two contacts of pad i with the ground: the spring (its impedance shaped to IMPACT's
+    k q^e) and the damper (its impedance ramping over IMPACT's depth), MuJoCo's soft-contact
+    force growing as d for damping but d^2 for stiffness. Each carries its own friction cone."""
+    mu = mapping.friction
+    # rolling friction beyond what holding the pad needs (mu * radius); in the elliptic cone it
+    # takes 1 / (2 ROLL_MARGIN^2) of the sliding friction (0.06 %)
+    roll = ROLL_MARGIN * mu * pad_radius
+    spec.add_pair(name=f"spring{i}", geomname1=f"pad{i}", geomname2="ground", condim=6 if mu > 0 else 1,
+                  friction=[mu, mu, roll, roll, roll], solimp=list(mapping.contact_solimp))
+    spec.add_pair(name=f"damper{i}", geomname1=f"pad{i}", geomname2="ground", condim=3 if mu > 0 else 1,
+                  friction=[mu, mu, 0.0, 0.0, 0.0], solimp=list(mapping.damping_solimp))
+
+
+def _set_impedances(spec: mujoco.MjSpec, model: mujoco.MjModel, mapping: NativeMapping, legs: int) -> None:
+    """solref values from the compiled model's inverse weights (MuJoCo's diagApprox)."""
+    stick = STICK_IMPEDANCE / (1.0 - STICK_IMPEDANCE)
+    for i in range(legs):
+        tendon = spec.tendon(f"pillar{i}")
+        weight = float(model.tendon_invweight0[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, tendon.name)])
+        tendon.solref_limit = penalty_solref(mapping.stop_stiffness, 0.0, weight)
+        tendon.solref_friction = penalty_solref(0.0, mapping.seal_damping, weight)
+        foot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"foot{i}")
+        weight = float(model.body_invweight0[foot, 0])
+        # friction rows: K = 0, B = -solreffriction[1] / dmax; sticking behaves as a damper of
+        # friction_damping (N s/m) until the cone is reached (docs/native.md)
+        rate = mapping.friction_damping * weight / stick
+        for name, stiffness, damping in (("spring", mapping.contact_stiffness, 0.0),
+                                         ("damper", 0.0, mapping.contact_damping)):
+            pair = spec.pair(f"{name}{i}")
+            pair.solref = penalty_solref(stiffness, damping, weight)
+            pair.solreffriction = [0.0, -rate * PENALTY_IMPEDANCE]
+
+
+def build_native_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP
+                      ) -> tuple[mujoco.MjSpec, NativeMapping]:
+    """The vehicle of vehicle.build_spec with MuJoCo's own strut and ground mechanisms."""
+    mapping = native_mapping(cfg, cond)
+    spec = build_spec(cfg, cond, timestep)
+    spec.modelname = "rlv_landing_native"
+    spec.option.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = _stick_impratio()
+    # conjugate gradient: within 0.2 % of Newton's responses here (docs/native.md), at 2.5x the speed
+    spec.option.solver = mujoco.mjtSolver.mjSOL_CG
+    legs = cfg.vehicle.legs
+    for i in range(legs):
+        _strut(spec, i, mapping)
+        _footpad(spec, i, cfg)
+        _ground_pairs(spec, i, mapping, cfg.leg.pad_radius)
+    _add_sensors(spec, legs)
+    _set_impedances(spec, spec.compile(), mapping, legs)
+    return spec, mapping
+
+
+def build_native(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP) -> NativeVehicle:
+    spec, mapping = build_native_spec(cfg, cond, timestep)
+    vm = vehicle_model(spec, cfg, cond)
+    model = vm.model
+    vm = replace(vm, actuators=tuple(
+        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"preload{i}") for i in range(cfg.vehicle.legs)))
+    sensors = {}
+    for k in range(model.nsensor):
+        adr, dim = int(model.sensor_adr[k]), int(model.sensor_dim[k])
+        sensors[mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SENSOR, k)] = slice(adr, adr + dim)
+    return NativeVehicle(vm=vm, mapping=mapping, sensors=sensors)
+
+
+# --- landings --------------------------------------------------------------------------------------
+
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def touchdown(nvh: NativeVehicle, cfg: Config, cond: Condition) -> mujoco.MjData:
+    """The condition's initial state (landing.initial_state) with the struts on the native lock."""
+    return landing_initial_state(nvh.vm, cfg, cond, lock_stroke=nvh.mapping.lock_stroke)
+
+
+def _state_vector(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    state = np.empty(mujoco.mj_stateSize(model, _STATE))
+    mujoco.mj_getState(model, data, state, _STATE)
+    return state
+
+
+def run_rollout(models: Sequence[mujoco.MjModel], starts: np.ndarray, steps: int, threads: int = 1
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """``steps`` steps of each model from its start state in ``mujoco.rollout`` (``threads`` C
+    threads): states (batch, steps + 1, nstate) from the start, and the sensors of each of those
+    states (MuJoCo computes a step's sensors before integrating it, so one step more is run)."""
+    datas = [mujoco.MjData(models[0]) for _ in range(threads)]
+    after, sensors = rollout.rollout(list(models), datas, starts, nstep=steps + 1)
+    states = np.concatenate([starts[:, None, :], after[:, :-1, :]], axis=1)
+    return states, sensors
+
+
+@dataclass
+class _Records:
+    """One landing's per-step arrays, read from rollout states and sensors."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    length: np.ndarray         # (n, legs)
+    rate: np.ndarray
+    limit: np.ndarray          # (n, legs) limit force, the sensor's sign (pushing into range)
+    distance: np.ndarray
+    contact: np.ndarray        # (n, legs, PAIRS_PER_PAD, 14): CONTACT_FIELDS of each contact
+    hard_points: np.ndarray    # (n, 3, legs, 3)
+
+    @classmethod
+    def read(cls, nvh: NativeVehicle, states: np.ndarray, sensors: np.ndarray, legs: int) -> "_Records":
+        nq, nv = nvh.model.nq, nvh.model.nv
+        columns = {name: np.stack([sensors[:, nvh.sensors[f"{name}{i}"]] for i in range(legs)], axis=1)
+                   for name in ("length", "rate", "limit", "distance", "contact")}
+        points = np.stack([np.stack([sensors[:, nvh.sensors[f"{p}{i}pos"]] for i in range(legs)], axis=1)
+                           for p in "ABC"], axis=1)
+        contact = columns["contact"].reshape(*columns["contact"].shape[:2], PAIRS_PER_PAD, -1)
+        return cls(qpos=states[:, 1:1 + nq], qvel=states[:, 1 + nq:1 + nq + nv],
+                   length=columns["length"][..., 0], rate=columns["rate"][..., 0],
+                   limit=columns["limit"][..., 0], distance=columns["distance"][..., 0],
+                   contact=contact, hard_points=points)
+
+    def contact_part(self, name: str) -> np.ndarray:
+        start = 0
+        for field, _, width in CONTACT_FIELDS:
+            if field == name:
+                return self.contact[..., start:start + width]
+            start += width
+        raise KeyError(name)  # a bug
+
+    def contact_force_world(self) -> np.ndarray:
+        """Force of the ground on each pad, world frame (n, legs, 3). The sensor gives the force
+        on its second geom (the ground) in the contact frame [normal, tangent, normal x tangent]."""
+        force, normal, tangent = (self.contact_part(k) for k in ("force", "normal", "tangent"))
+        binormal = np.cross(normal, tangent)
+        on_ground = force[..., 0:1] * normal + force[..., 1:2] * tangent + force[..., 2:3] * binormal
+        return -np.sum(on_ground * self.active()[..., None], axis=2)
+
+    def active(self) -> np.ndarray:
+        """(n, legs, PAIRS_PER_PAD): 1 for the slots holding a contact ("found" counts them)."""
+        found = self.contact_part("found")[..., 0, 0]
+        return (np.arange(PAIRS_PER_PAD) < found[..., None]).astype(float)
+
+    def contact_power(self) -> np.ndarray:
+        """Power of the ground's forces on the pads (n,): each contact's force times its velocity
+        (the sensor's force on the ground and velocity of the ground relative to the pad)."""
+        power = np.sum(self.contact_part("force") * self.contact_part("linvel"), axis=-1)
+        return np.sum(power * self.active(), axis=(1, 2))
+
+
+def strut_force(mapping: NativeMapping, stroke, rate, limit) -> np.ndarray:
+    """The native strut's axial force (compression positive) from its stroke, stroke rate and
+    MuJoCo's limit force: the fitted air spring, the orifice, the seal's friction loss (its
+    penalty law: linear up to the breakout force) and the lock or the bottoming stop."""
+    stroke, rate, limit = (np.asarray(v, float) for v in (stroke, rate, limit))
+    seal = np.clip(mapping.seal_damping * rate, -mapping.seal_force, mapping.seal_force)
+    # the limit force pushes back into the range: shortening at the lock, lengthening at the bottom
+    stop = np.where(stroke < 0.5 * mapping.stroke_limit, -limit, limit)
+    return mapping.air_force(stroke) + mapping.oil * rate * np.abs(rate) + seal + stop
+
+
+def contact_spring_force(mapping: NativeMapping, penetration) -> np.ndarray:
+    """Normal spring force (N) of the native contact at ``penetration`` (m): MuJoCo's
+    K q (d/dmax)^2 (1 - dmax)/(1 - d), d the impedance of solimp at q."""
+    q = np.maximum(np.asarray(penetration, float), 0.0)
+    ratio = impedance_ratio(q, mapping.contact_solimp)
+    dmax = mapping.contact_solimp[1]
+    return mapping.contact_stiffness * q * ratio**2 * (1.0 - dmax) / (1.0 - ratio * dmax)
+
+
+def contact_spring_energy(mapping: NativeMapping, penetration) -> np.ndarray:
+    """Work stored in the native contact spring at ``penetration`` (the integral of its force)."""
+    q = np.maximum(np.asarray(penetration, float), 0.0)
+    grid = np.linspace(0.0, max(float(np.max(q, initial=0.0)), 1e-9), 4001)
+    force = contact_spring_force(mapping, grid)
+    work = np.concatenate([[0.0], np.cumsum(np.diff(grid) * 0.5 * (force[1:] + force[:-1]))])
+    return np.interp(q, grid, work)
+
+
+def _stop_energy(mapping: NativeMapping, stroke) -> np.ndarray:
+    over = np.maximum(stroke - mapping.stroke_limit, 0.0) + np.maximum(-stroke, 0.0)
+    return 0.5 * mapping.stop_stiffness * over * over
+
+
+def _mechanical_energy(model: mujoco.MjModel, state: np.ndarray) -> tuple[float, float]:
+    """Kinetic and gravitational energy of a state (MuJoCo's potential would add its springs)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_setState(model, data, state, _STATE)
+    mujoco.mj_forward(model, data)
+    mujoco.mj_energyVel(model, data)
+    gravity = -float(np.sum(model.body_mass * (data.xipos @ model.opt.gravity)))
+    return float(data.energy[1]), gravity
+
+
+def _energy_budget(nvh: NativeVehicle, rec: _Records, stroke: np.ndarray, rate: np.ndarray,
+                   states: np.ndarray, dt: float) -> tuple[dict, float]:
+    """The budget of model.md with the native terms; the contact's work is MuJoCo's own (its
+    force times the contact velocity, from the contact sensors)."""
+    mapping = nvh.mapping
+    kinetic0, gravity0 = _mechanical_energy(nvh.model, states[0])
+    kinetic1, gravity1 = _mechanical_energy(nvh.model, states[-1])
+
+    def stored(k: int) -> float:
+        return float(np.sum(mapping.air_energy(stroke[k]) + _stop_energy(mapping, stroke[k])
+                            + contact_spring_energy(mapping, -rec.distance[k])))
+
+    seal = np.clip(mapping.seal_damping * rate, -mapping.seal_force, mapping.seal_force)
+    damper = float(np.sum(((mapping.oil * rate * np.abs(rate)) + seal)[:-1] * np.diff(stroke, axis=0)))
+    power = rec.contact_power()
+    stored0, stored1 = stored(0), stored(-1)
+    contact_spring0 = float(np.sum(contact_spring_energy(mapping, -rec.distance[0])))
+    contact_spring1 = float(np.sum(contact_spring_energy(mapping, -rec.distance[-1])))
+    contact = -float(np.sum(power[:-1]) * dt) - (contact_spring1 - contact_spring0)
+    initial, final = kinetic0 + gravity0 + stored0, kinetic1 + gravity1 + stored1
+    scale = kinetic0 + abs(gravity0 - gravity1)
+    error = abs(initial - final - damper - contact) / scale if scale > 0 else 0.0
+    return {"initial": initial, "final": final, "dissipated_damper": damper, "dissipated_contact": contact}, error
+
+
+def landing_result(nvh: NativeVehicle, cfg: Config, condition: str, states: np.ndarray, sensors: np.ndarray,
+                   timestep: float, record: bool = True, wall_time: float = 0.0) -> LandingResult:
+    """The responses, energy budget and (``record``) trajectory of one native landing, from its
+    rollout states and sensors (:func:`run_rollout`), as landing.simulate reports them."""
+    if not (np.all(np.isfinite(states)) and np.all(np.isfinite(sensors))):
+        finite = np.all(np.isfinite(states), axis=1) & np.all(np.isfinite(sensors), axis=1)
+        raise SimulationError(
+            f"the native simulation went unstable at t = {int(np.argmin(finite)) * timestep:.4f} s "
+            f"(condition {condition}, timestep {timestep:g} s): non-finite state; check the stiffnesses "
+            "and masses or try a smaller timestep"
+        )
+    legs = cfg.vehicle.legs
+    rec = _Records.read(nvh, states, sensors, legs)
+    n = states.shape[0]
+    t = np.arange(n) * timestep
+    stroke, rate = nvh.mapping.lock_length - rec.length, -rec.rate
+    strut = strut_force(nvh.mapping, stroke, rate, rec.limit)
+    accel = np.zeros((n, 3))
+    accel[:-1] = np.diff(rec.qvel[:, 0:3], axis=0) / timestep
+    accel[-1] = accel[-2]
+    accel_mag = np.linalg.norm(accel[:-1], axis=1)
+    energy, energy_error = _energy_budget(nvh, rec, stroke, rate, states, timestep)
+    if energy_error > ENERGY_ERROR_LIMIT:
+        raise SimulationError(
+            f"the energy budget of condition {condition} (native model) is off by {100 * energy_error:.1f} % "
+            f"(limit {100 * ENERGY_ERROR_LIMIT:.0f} %): timestep {timestep:g} s is too coarse for these "
+            "stiffnesses and masses; try a smaller timestep"
+        )
+    axis = Rotation.from_quat(rec.qpos[:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
+    clearance = rim_clearance(cfg, rec.qpos[:, 0:3], axis, nvh.vm.ground_normal)
+    tilt = np.degrees(np.arccos(np.clip(axis @ axis[0], -1.0, 1.0)))
+    k_a, k_c = int(np.argmax(accel_mag)), int(np.argmin(clearance))
+    k_f = int(np.argmax(strut.max(axis=1)))
+    k_s = int(np.argmax(stroke.max(axis=1)))
+    tilt_max = float(tilt.max())
+    trajectory = None
+    if record:
+        trajectory = Trajectory(
+            time=t, qpos=rec.qpos, qvel=rec.qvel, accel=accel, stroke=stroke, stroke_rate=rate,
+            strut_force=strut, contact_force=rec.contact_force_world(), pad_distance=rec.distance,
+            clearance=clearance, tilt_deg=tilt, ground_normal=nvh.vm.ground_normal, hard_points=rec.hard_points,
+        )
+    return LandingResult(
+        condition=condition,
+        a_max=float(accel_mag[k_a]), t_a_max=float(t[k_a]),
+        f_max=float(strut[k_f].max()), t_f_max=float(t[k_f]),
+        s_max=float(stroke[k_s].max()), t_s_max=float(t[k_s]),
+        c_min=float(clearance[k_c]), t_c_min=float(t[k_c]),
+        tilt_max_deg=tilt_max,
+        stable=bool(tilt_max < cfg.requirements.tipping_limit_deg and clearance.min() > 0.0),
+        energy_error=float(energy_error),
+        legs=[{"f_max": float(f), "s_max": float(s)} for f, s in zip(strut.max(axis=0), stroke.max(axis=0))],
+        wall_time=wall_time,
+        sim_time=float(t[-1]),
+        energy=energy,
+        trajectory=trajectory,
+        notes=_validity_notes(nvh.mapping, stroke, rec),
+    )
+
+
+def _validity_notes(mapping: NativeMapping, stroke: np.ndarray, rec: _Records) -> list[str]:
+    """Where this landing left the ranges the native model was fitted over."""
+    notes = []
+    if stroke.max() > mapping.air_fit_stroke:
+        notes.append(f"native model: stroke {1e3 * stroke.max():.1f} mm is beyond the air spring's fit "
+                     f"({1e3 * mapping.air_fit_stroke:.0f} mm): the native air spring is softer there "
+                     "(set physics.air_fit_stroke)")
+    penetration = float(-rec.distance.min())
+    if penetration > mapping.contact_penetration:
+        notes.append(f"native model: a pad penetration of {1e3 * penetration:.1f} mm is beyond the contact "
+                     f"spring's fit ({1e3 * mapping.contact_penetration:.1f} mm, a pad load of "
+                     f"{mapping.contact_load / 1e3:.0f} kN; set physics.contact_load)")
+    return notes
+
+
+def _checked(cfg: Config, condition: str) -> Condition:
+    cond = cfg.condition(condition)
+    geo = geometry(cfg)
+    if not geo.valid:
+        raise GeometryError(f"invalid leg topology: {geo.reason}")
+    return cond
+
+
+def simulate_native(cfg: Config, condition: str, *, timestep: float = TIMESTEP, duration: float | None = None,
+                    record: bool = True) -> LandingResult:
+    """One landing of ``cfg`` in the named condition, in stock MuJoCo (no callbacks): the same
+    LandingResult as landing.simulate, from the native model (docs/native.md)."""
+    cond = _checked(cfg, condition)
+    nvh = build_native(cfg, cond, timestep)
+    start = _state_vector(nvh.model, touchdown(nvh, cfg, cond))
+    steps = int(round(float(duration if duration is not None else cond.duration) / timestep))
+    wall_start = time.perf_counter()
+    states, sensors = run_rollout([nvh.model], start[None, :], steps)
+    wall_time = time.perf_counter() - wall_start
+    return landing_result(nvh, cfg, condition, states[0], sensors[0], timestep, record, wall_time)
+
+
+# --- the MJCF for MuJoCo alone ---------------------------------------------------------------------
+
+
+def _keyframe_conditions(cfg: Config, condition: str | None) -> list[str]:
+    """The conditions a model's keyframes can start: the one asked for, else those whose ground
+    and friction are the model's own (level plane, friction_scale 1): touchdowns and drops."""
+    if condition is not None:
+        cfg.condition(condition)
+        return [condition]
+    return [name for name, cond in cfg.conditions.items()
+            if (cond.is_drop or cond.slope_deg == 0.0) and cond.friction_scale == 1.0]
+
+
+def model_xml(cfg: Config, condition: str | None = None) -> str:
+    """The native MJCF (``rlv model``): it lands in stock MuJoCo and its viewer. Each keyframe,
+    named after a condition, is that condition's touchdown (or release); the model's own initial
+    pose is the first one's, at rest. The ground is ``condition``'s (default: level)."""
+    cond = cfg.condition(condition) if condition is not None else None
+    geo = geometry(cfg)
+    if not geo.valid:
+        raise GeometryError(f"invalid leg topology: {geo.reason}")
+    spec, mapping = build_native_spec(cfg, cond)
+    vm = vehicle_model(spec, cfg, cond)
+    keys = [(name, landing_initial_state(vm, cfg, cfg.condition(name), lock_stroke=mapping.lock_stroke))
+            for name in _keyframe_conditions(cfg, condition)]
+    if keys:
+        body = spec.body("vehicle")
+        body.pos, body.quat = keys[0][1].qpos[0:3].tolist(), keys[0][1].qpos[3:7].tolist()
+    for name, data in keys:
+        spec.add_key(name=name, time=0.0, qpos=data.qpos.tolist(), qvel=data.qvel.tolist())
+    spec.compile()
+    return spec.to_xml()
+
+
+# --- many landings at once ---------------------------------------------------------------------------
+
+ROLLOUT_CHUNK = 8  # landings per mujoco.rollout call: memory for their per-step states and sensors
+
+
+def _prepared(cfg: Config, design: dict, condition: str, timestep: float):
+    """(native vehicle, its start state, design config), or an RlvError saying why not."""
+    case = apply_design(cfg, design) if design else cfg
+    cond = _checked(case, condition)
+    nvh = build_native(case, cond, timestep)
+    return nvh, _state_vector(nvh.model, touchdown(nvh, case, cond)), case
+
+
+def rollout_landings(cfg: Config, designs: Sequence[dict], conditions: Sequence[str], *, threads: int = 2,
+                     timestep: float = TIMESTEP, progress=None) -> list[dict]:
+    """Native landings of every design (``{name: value}`` of [design_space], applied to ``cfg``)
+    in every condition, stepped by ``mujoco.rollout`` on ``threads`` C threads of this process.
+
+    Returns one row per (design, condition), design-major: ``design`` (its index), ``condition``,
+    ``status`` ("ok" or "failed"), ``error`` and, when ok, the responses of LandingResult.to_dict.
+    ``progress(done, total)`` is called after each batch."""
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ConfigError(f"threads: must be a whole number >= 1, got {threads!r}")
+    cases = [(i, design, name) for i, design in enumerate(designs) for name in conditions]
+    rows: list[dict] = []
+    for start in range(0, len(cases), ROLLOUT_CHUNK):
+        ready = []
+        for index, design, name in cases[start:start + ROLLOUT_CHUNK]:
+            try:
+                ready.append((index, name, *_prepared(cfg, design, name, timestep)))
+            except RlvError as exc:
+                rows.append({"design": index, "condition": name, "status": "failed", "error": str(exc)})
+        rows.extend(_roll_chunk(ready, cfg, timestep, threads))
+        if progress is not None:
+            progress(min(start + ROLLOUT_CHUNK, len(cases)), len(cases))
+    rows.sort(key=lambda row: (row["design"], list(conditions).index(row["condition"])))
+    return rows
+
+
+def _roll_chunk(ready: list, cfg: Config, timestep: float, threads: int) -> list[dict]:
+    if not ready:
+        return []
+    # one rollout per duration (a batch shares its number of steps)
+    rows = []
+    by_steps: dict[int, list] = {}
+    for item in ready:
+        steps = int(round(item[4].condition(item[1]).duration / timestep))
+        by_steps.setdefault(steps, []).append(item)
+    for steps, items in by_steps.items():
+        wall_start = time.perf_counter()
+        states, sensors = run_rollout([item[2].model for item in items], np.stack([item[3] for item in items]),
+                                      steps, threads=min(threads, len(items)))
+        wall = (time.perf_counter() - wall_start) / len(items)
+        for k, (index, name, nvh, _, case) in enumerate(items):
+            try:
+                result = landing_result(nvh, case, name, states[k], sensors[k], timestep, record=False, wall_time=wall)
+            except RlvError as exc:
+                rows.append({"design": index, "condition": name, "status": "failed", "error": str(exc)})
+                continue
+            rows.append({"design": index, "status": "ok", "error": None, **result.to_dict()})
+    return rows
