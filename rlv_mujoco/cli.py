@@ -256,7 +256,9 @@ def simulate(
         raise RlvError(f"--timestep: must be > 0, got {dt:g}")
     result = run(cfg, condition, timestep=dt, record=rrd is not None or plot is not None)
     console = _console(json_)
-    console.print(_table(f"Landing {condition} ({config})", landing_rows(result, cfg)))
+    console.print(_table(f"Landing {condition} ({config}, {cfg.physics.model} physics)", landing_rows(result, cfg)))
+    for note in result.notes:
+        console.print(f"note: {note}")
     _write_json(json_, result.to_dict())
     if rrd is not None:
         from .record import record_landing, recording_enabled
@@ -271,6 +273,51 @@ def simulate(
 
         plot_landing(result, plot)
         console.print(f"plot written to {plot}")
+
+
+@command()
+def compare(
+    config: ConfigArg,
+    condition: Annotated[str, typer.Option("-c", "--condition", help="A condition name under [conditions]")],
+    set_: SetOpt = None,
+    json_: JsonOpt = None,
+    plot: Annotated[Optional[Path], typer.Option(help="Both landings on one figure, FILE.png")] = None,
+    timestep: Annotated[Optional[float], typer.Option(help="Integration timestep, s (default: the model's)")] = None,
+) -> None:
+    """Land one condition with both physics paths (the callbacks and stock MuJoCo's native model)."""
+    from .native_model import compare_paths
+    from .vehicle import TIMESTEP
+
+    cfg = _load(config, set_)
+    dt = TIMESTEP if timestep is None else timestep
+    if not (dt > 0 and math.isfinite(dt)):
+        raise RlvError(f"--timestep: must be > 0, got {dt:g}")
+    if plot is not None:
+        writable_file(plot)
+    result = compare_paths(cfg, condition, timestep=dt, record=plot is not None)
+    console = _console(json_)
+    table = Table(title=f"Landing {condition}, callbacks vs native ({config})", title_justify="left")
+    for column in ("response", "callbacks", "native", "difference", "unit"):
+        table.add_column(column, justify="right" if column != "response" else "left")
+    units = {"a_max": (1.0, "m/s^2"), "f_max": (1e-3, "kN"), "s_max": (1e3, "mm"), "c_min": (1e3, "mm"),
+             "tilt_max_deg": (1.0, "deg")}
+    for key, difference in result.differences().items():
+        scale, unit = units[key]
+        table.add_row(key, f"{getattr(result.callbacks, key) * scale:.4g}", f"{getattr(result.native, key) * scale:.4g}",
+                      "-" if difference is None else f"{100 * difference:+.2f} %", unit)
+    for key, unit in (("energy_error", "%"), ("wall_time", "s")):
+        scale = 100.0 if unit == "%" else 1.0
+        table.add_row(key, f"{getattr(result.callbacks, key) * scale:.3g}", f"{getattr(result.native, key) * scale:.3g}",
+                      "", unit)
+    console.print(table)
+    for note in result.native.notes:
+        console.print(f"note: {note}")
+    _write_json(json_, result.to_dict())
+    if plot is not None:
+        from .report import plot_comparison
+
+        plot_comparison(result.callbacks, result.native, plot)
+        console.print(f"figure written to {plot}")
 
 
 @command()

@@ -34,13 +34,13 @@ from scipy.optimize import brentq, least_squares
 from scipy.spatial.transform import Rotation
 
 from . import forces
-from .config import Condition, Config, apply_design
+from .config import Condition, Config, apply_design, with_overrides
 from .errors import ConfigError, GeometryError, RlvError, SimulationError
 from .geometry import geometry
 from .landing import (
-    ENERGY_ERROR_LIMIT, LandingResult, Trajectory, initial_state as landing_initial_state, rim_clearance,
+    ENERGY_ERROR_LIMIT, LandingResult, Trajectory, initial_state as landing_initial_state, rim_clearance, simulate,
 )
-from .vehicle import TIMESTEP, VehicleModel, build_spec, condition_ground_normal, vehicle_model
+from .vehicle import TIMESTEP, VehicleModel, build_spec, vehicle_model
 
 PENALTY_IMPEDANCE = 1e-3  # d of contacts, limits, seal at full depth: added mass d/(1-d) of theirs
 STICK_IMPEDANCE = 0.9  # d of the pad friction rows: sticking is near-hard, as in MuJoCo's default
@@ -127,17 +127,20 @@ def _unit_hertz_fit(exponent: float) -> tuple[tuple[float, ...], float]:
     is the only place MuJoCo lets the force grow faster than linearly with the penetration."""
     q = np.linspace(0.0, 1.0, CONTACT_FIT_POINTS)
     target = q**exponent
+    # relative error where the force is large, absolute near zero: the pads rest at a tenth of
+    # the fit load and land at a third of it
+    weight = 1.0 / (target + 0.2)
 
     def residual(v):
         stiffness, floor, width, midpoint, power = v
-        return stiffness * impedance_ratio(q, (floor, 1.0, width, midpoint, power)) ** 2 * q - target
+        return (stiffness * impedance_ratio(q, (floor, 1.0, width, midpoint, power)) ** 2 * q - target) * weight
 
     lower = [1e-3, mujoco.mjMINIMP / PENALTY_IMPEDANCE, 0.05, mujoco.mjMINIMP, 1.0]
     upper = [1e3, 1.0, 10.0, 1.0 - mujoco.mjMINIMP, 30.0]
     fits = [least_squares(residual, [1.5, 0.5, 2.0, midpoint, power], bounds=(lower, upper))
             for midpoint, power in ((1e-3, 8.0), (0.3, 3.0), (0.7, 1.5))]
     best = min(fits, key=lambda fit: fit.cost)
-    return tuple(map(float, best.x)), float(np.max(np.abs(best.fun)))
+    return tuple(map(float, best.x)), float(np.max(np.abs(best.fun / weight)))
 
 
 def _fit_air_spring(cfg: Config, top: float) -> tuple[tuple[float, ...], float]:
@@ -328,24 +331,26 @@ def _ground_pairs(spec: mujoco.MjSpec, i: int, mapping: NativeMapping, pad_radiu
                   friction=[mu, mu, 0.0, 0.0, 0.0], solimp=list(mapping.damping_solimp))
 
 
-def _set_impedances(spec: mujoco.MjSpec, model: mujoco.MjModel, mapping: NativeMapping, legs: int) -> None:
-    """solref values from the compiled model's inverse weights (MuJoCo's diagApprox)."""
-    stick = STICK_IMPEDANCE / (1.0 - STICK_IMPEDANCE)
-    for i in range(legs):
-        tendon = spec.tendon(f"pillar{i}")
-        weight = float(model.tendon_invweight0[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, tendon.name)])
-        tendon.solref_limit = penalty_solref(mapping.stop_stiffness, 0.0, weight)
-        tendon.solref_friction = penalty_solref(0.0, mapping.seal_damping, weight)
-        foot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"foot{i}")
-        weight = float(model.body_invweight0[foot, 0])
-        # friction rows: K = 0, B = -solreffriction[1] / dmax; sticking behaves as a damper of
-        # friction_damping (N s/m) until the cone is reached (docs/native.md)
-        rate = mapping.friction_damping * weight / stick
-        for name, stiffness, damping in (("spring", mapping.contact_stiffness, 0.0),
-                                         ("damper", 0.0, mapping.contact_damping)):
-            pair = spec.pair(f"{name}{i}")
-            pair.solref = penalty_solref(stiffness, damping, weight)
-            pair.solreffriction = [0.0, -rate * PENALTY_IMPEDANCE]
+def _set_strut_impedances(spec: mujoco.MjSpec, model: mujoco.MjModel, i: int, mapping: NativeMapping) -> None:
+    """Leg i's lock, stop and seal as penalty laws on the pillar's compile-time inverse weight."""
+    tendon = spec.tendon(f"pillar{i}")
+    weight = float(model.tendon_invweight0[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, tendon.name)])
+    tendon.solref_limit = penalty_solref(mapping.stop_stiffness, 0.0, weight)
+    tendon.solref_friction = penalty_solref(0.0, mapping.seal_damping, weight)
+
+
+def _set_contact_impedances(spec: mujoco.MjSpec, model: mujoco.MjModel, i: int, mapping: NativeMapping) -> None:
+    """Pad i's two contacts as penalty laws on the footpad's compile-time inverse weight."""
+    foot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"foot{i}")
+    weight = float(model.body_invweight0[foot, 0])
+    # friction rows: K = 0, B = -solreffriction[1] / dmax; sticking behaves as a damper of
+    # friction_damping (N s/m) until the cone is reached (docs/native.md)
+    rate = mapping.friction_damping * weight * (1.0 - STICK_IMPEDANCE) / STICK_IMPEDANCE
+    for name, stiffness, damping in (("spring", mapping.contact_stiffness, 0.0),
+                                     ("damper", 0.0, mapping.contact_damping)):
+        pair = spec.pair(f"{name}{i}")
+        pair.solref = penalty_solref(stiffness, damping, weight)
+        pair.solreffriction = [0.0, -rate * PENALTY_IMPEDANCE]
 
 
 def build_native_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP
@@ -365,7 +370,10 @@ def build_native_spec(cfg: Config, cond: Condition | None = None, timestep: floa
         _footpad(spec, i, cfg)
         _ground_pairs(spec, i, mapping, cfg.leg.pad_radius)
     _add_sensors(spec, legs)
-    _set_impedances(spec, spec.compile(), mapping, legs)
+    model = spec.compile()  # MuJoCo's inverse weights, for the penalty laws
+    for i in range(legs):
+        _set_strut_impedances(spec, model, i, mapping)
+        _set_contact_impedances(spec, model, i, mapping)
     return spec, mapping
 
 
@@ -724,3 +732,40 @@ def _roll_chunk(ready: list, cfg: Config, timestep: float, threads: int) -> list
                 continue
             rows.append({"design": index, "status": "ok", "error": None, **result.to_dict()})
     return rows
+
+
+# --- both paths side by side ------------------------------------------------------------------------
+
+COMPARED = ("a_max", "f_max", "s_max", "c_min", "tilt_max_deg")
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One condition landed by the callback path (the paper's laws) and by the native model."""
+
+    condition: str
+    callbacks: LandingResult
+    native: LandingResult
+    mapping: NativeMapping
+
+    def differences(self) -> dict[str, float | None]:
+        """Relative difference native / callbacks - 1 of each response (None where it is 0)."""
+        out: dict[str, float | None] = {}
+        for key in COMPARED:
+            reference = getattr(self.callbacks, key)
+            out[key] = getattr(self.native, key) / reference - 1.0 if reference else None
+        return out
+
+    def to_dict(self) -> dict:
+        return {"condition": self.condition, "callbacks": self.callbacks.to_dict(),
+                "native": self.native.to_dict(), "difference": self.differences(),
+                "native_notes": list(self.native.notes), "mapping": self.mapping.to_dict()}
+
+
+def compare_paths(cfg: Config, condition: str, *, timestep: float = TIMESTEP, record: bool = True) -> Comparison:
+    """Land ``condition`` with both physics models (whatever ``cfg``'s [physics] model says)."""
+    callbacks = simulate(with_overrides(cfg, {"physics.model": "callbacks"}), condition, timestep=timestep, record=record)
+    native_cfg = with_overrides(cfg, {"physics.model": "native"})
+    native = simulate(native_cfg, condition, timestep=timestep, record=record)
+    return Comparison(condition=condition, callbacks=callbacks, native=native,
+                      mapping=native_mapping(native_cfg, native_cfg.condition(condition)))

@@ -102,6 +102,52 @@ def plot_landing(result: "LandingResult", path) -> Path:
     return _save(fig, path)
 
 
+
+def plot_comparison(callbacks: LandingResult, native: LandingResult, path) -> Path:
+    """One landing by both physics paths on one figure (``rlv compare``): acceleration, strut
+    forces, strokes, pad normal forces and clearance, the callback path solid and the native
+    model dashed, leg by leg."""
+    for result in (callbacks, native):
+        if result.trajectory is None:
+            raise RlvError("a landing result has no trajectory: simulate it with record=True")
+    path = writable_file(path)
+    fig = Figure(figsize=(8.0, 11.0), dpi=120, layout="constrained")
+    ax_a, ax_f, ax_s, ax_n, ax_c = fig.subplots(5, 1, sharex=True)
+    for result, style, label in ((callbacks, "-", "callbacks"), (native, "--", "native")):
+        traj = result.trajectory
+        ax_a.plot(traj.time, np.linalg.norm(traj.accel, axis=1), style, color="black", lw=1.1, label=label)
+        normal = traj.contact_force @ traj.ground_normal
+        for i in range(traj.stroke.shape[1]):
+            color = LEG_COLORS[i % len(LEG_COLORS)]
+            leg = f"{label}, leg {i}"
+            ax_f.plot(traj.time, traj.strut_force[:, i] / 1e3, style, color=color, lw=1.0, label=leg)
+            ax_s.plot(traj.time, traj.stroke[:, i] * 1e3, style, color=color, lw=1.0, label=leg)
+            ax_n.plot(traj.time, normal[:, i] / 1e3, style, color=color, lw=1.0, label=leg)
+        ax_c.plot(traj.time, traj.clearance, style, color="black", lw=1.1, label=label)
+    ax_a.set_ylabel("CG acceleration (m/s²)")
+    ax_f.set_ylabel("strut force (kN)")
+    ax_s.set_ylabel("stroke (mm)")
+    ax_n.set_ylabel("pad normal force (kN)")
+    ax_c.set_ylabel("rim clearance (m)")
+    ax_c.set_xlabel("time (s)")
+    ax_c.set_xlim(callbacks.trajectory.time[0], callbacks.trajectory.time[-1])
+    for ax in (ax_a, ax_f, ax_s, ax_n, ax_c):
+        ax.grid(True, lw=0.4, alpha=0.6)
+        ax.legend(loc="upper right", fontsize="x-small", ncol=2)
+
+    def change(key: str, scale: float, unit: str, digits: int) -> str:
+        a, b = getattr(callbacks, key) * scale, getattr(native, key) * scale
+        relative = f" ({100 * (b / a - 1):+.1f} %)" if a else ""
+        return f"{key} {a:.{digits}f} -> {b:.{digits}f} {unit}{relative}"
+
+    fig.suptitle(
+        f"landing {callbacks.condition}, callbacks (solid) -> native (dashed):\n"
+        + ", ".join((change("a_max", 1.0, "m/s²", 2), change("f_max", 1e-3, "kN", 1))) + ",\n"
+        + ", ".join((change("s_max", 1e3, "mm", 1), change("c_min", 1.0, "m", 3))),
+        fontsize="medium",
+    )
+    return _save(fig, path)
+
 # --- optimisation (docs/method.md section 8: Figs. 14, 15, 17) ---------------------------------------
 
 
