@@ -71,13 +71,13 @@
   </worldbody>
 
   <contact>
-    <pair geom1="ground" geom2="pad0" name="spring0" condim="6" friction="0.5 0.5 2.25 2.25 2.25" solref="-41465.7 0" solreffriction="0 -0.787976" solimp="0.00046045 0.001 0.441303 0.000100555 14.1157"/>
+    <pair geom1="ground" geom2="pad0" name="spring0" condim="6" friction="0.5 0.5 2.25 2.25 2.25" solref="-38467.6 0" solreffriction="0 -0.787976" solimp="0.000448617 0.001 0.441303 0.000101872 16.9708"/>
     <pair geom1="ground" geom2="pad0" name="damper0" friction="0.5 0.5 0 0 0" solref="0 -76.4215" solreffriction="0 -0.787976" solimp="0.0001 0.001"/>
-    <pair geom1="ground" geom2="pad1" name="spring1" condim="6" friction="0.5 0.5 2.25 2.25 2.25" solref="-41465.7 0" solreffriction="0 -0.787976" solimp="0.00046045 0.001 0.441303 0.000100555 14.1157"/>
+    <pair geom1="ground" geom2="pad1" name="spring1" condim="6" friction="0.5 0.5 2.25 2.25 2.25" solref="-38467.6 0" solreffriction="0 -0.787976" solimp="0.000448617 0.001 0.441303 0.000101872 16.9708"/>
     <pair geom1="ground" geom2="pad1" name="damper1" friction="0.5 0.5 0 0 0" solref="0 -76.4215" solreffriction="0 -0.787976" solimp="0.0001 0.001"/>
-    <pair geom1="ground" geom2="pad2" name="spring2" condim="6" friction="0.5 0.5 2.25 2.25 2.25" solref="-41465.7 0" solreffriction="0 -0.787976" solimp="0.00046045 0.001 0.441303 0.000100555 14.1157"/>
+    <pair geom1="ground" geom2="pad2" name="spring2" condim="6" friction="0.5 0.5 2.25 2.25 2.25" solref="-38467.6 0" solreffriction="0 -0.787976" solimp="0.000448617 0.001 0.441303 0.000101872 16.9708"/>
     <pair geom1="ground" geom2="pad2" name="damper2" friction="0.5 0.5 0 0 0" solref="0 -76.4215" solreffriction="0 -0.787976" solimp="0.0001 0.001"/>
-    <pair geom1="ground" geom2="pad3" name="spring3" condim="6" friction="0.5 0.5 2.25 2.25 2.25" solref="-41465.7 0" solreffriction="0 -0.787976" solimp="0.00046045 0.001 0.441303 0.000100555 14.1157"/>
+    <pair geom1="ground" geom2="pad3" name="spring3" condim="6" friction="0.5 0.5 2.25 2.25 2.25" solref="-38467.6 0" solreffriction="0 -0.787976" solimp="0.000448617 0.001 0.441303 0.000101872 16.9708"/>
     <pair geom1="ground" geom2="pad3" name="damper3" friction="0.5 0.5 0 0 0" solref="0 -76.4215" solreffriction="0 -0.787976" solimp="0.0001 0.001"/>
   </contact>
 
@@ -95,6 +95,22 @@
       <site site="C2"/>
     </spatial>
     <spatial name="pillar3" limited="true" range="3.83747 4.08747" solreflimit="-246493 0" solimplimit="0.001 0.001" solreffriction="0 -22.4193" solimpfriction="0.001 0.001" frictionloss="90.9528" width="0.05" stiffness="170694 999536 1.33543e+07" damping="0 81058.9" rgba="0.9 0.2 0.2 1" springlength="4.08747">
+      <site site="A3"/>
+      <site site="C3"/>
+    </spatial>
+    <spatial name="gas0" width="0.01" stiffness="959319 4.37039e+07 1.21153e+09" rgba="0.9 0.2 0.2 0" springlength="3.92247 5.08747">
+      <site site="A0"/>
+      <site site="C0"/>
+    </spatial>
+    <spatial name="gas1" width="0.01" stiffness="959319 4.37039e+07 1.21153e+09" rgba="0.9 0.2 0.2 0" springlength="3.92247 5.08747">
+      <site site="A1"/>
+      <site site="C1"/>
+    </spatial>
+    <spatial name="gas2" width="0.01" stiffness="959319 4.37039e+07 1.21153e+09" rgba="0.9 0.2 0.2 0" springlength="3.92247 5.08747">
+      <site site="A2"/>
+      <site site="C2"/>
+    </spatial>
+    <spatial name="gas3" width="0.01" stiffness="959319 4.37039e+07 1.21153e+09" rgba="0.9 0.2 0.2 0" springlength="3.92247 5.08747">
       <site site="A3"/>
       <site site="C3"/>
     </spatial>

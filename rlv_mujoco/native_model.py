@@ -30,6 +30,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 from mujoco import rollout
+from numpy.polynomial.polynomial import polyint, polyval
 from scipy.optimize import brentq, least_squares
 from scipy.spatial.transform import Rotation
 
@@ -48,6 +49,7 @@ CONTACT_FIT_ERROR_LIMIT = 0.02  # largest error of the contact spring's fit, of 
 CONTACT_FIT_POINTS = 400
 AIR_FIT_ERROR_LIMIT = 0.05  # largest relative error of the air spring's cubic over its range
 AIR_FIT_POINTS = 400
+AIR_END_FRACTION = 2.0 / 3.0  # the second cubic covers this much of the stroke left past the first
 CONTACT_LOAD_FACTOR = 2.0  # the contact fit covers pad loads up to this times design_contact_load
 ROLL_MARGIN = 30.0  # rolling friction of the footpads, in units of the moment sliding friction puts on them
 SHELL_MASS_FRACTION = 1e-3  # of the lower mass, left on the shell when the footpad takes the rest
@@ -74,8 +76,10 @@ class NativeMapping:
 
     lock_length: float           # m, pillar length at stroke 0 (deployed, locked)
     air: tuple[float, float, float, float]  # F(S) = air[0] + air[1] S + air[2] S^2 + air[3] S^3, N
-    air_fit_stroke: float        # m, the fit covers strokes [0, this]
-    air_fit_error: float         # largest |fit / law - 1| over the fit range
+    air_fit_stroke: float        # m, the first cubic covers strokes [0, this]
+    air_end: tuple[float, float, float, float]  # added beyond air_fit_stroke: air_end(S - air_fit_stroke)
+    air_end_stroke: float        # m, the second cubic covers [air_fit_stroke, this]
+    air_fit_error: float         # largest |fit / law - 1| over [0, air_end_stroke]
     oil: float                   # N s^2/m^2, F_oil = oil S'|S'| both ways (the compression orifice)
     oil_extension_ratio: float   # the callback law's extension / compression coefficient
     seal_force: float            # N, friction loss (the seal's breakout force)
@@ -94,12 +98,16 @@ class NativeMapping:
     friction_damping: float      # N s/m, slope of the stick regime: friction * design load / v_static
 
     def air_force(self, stroke):
-        return np.polynomial.polynomial.polyval(np.asarray(stroke, float), self.air)
+        """The native air spring: the first cubic, plus the second past air_fit_stroke."""
+        stroke = np.asarray(stroke, float)
+        beyond = np.maximum(stroke - self.air_fit_stroke, 0.0)
+        return polyval(stroke, self.air) + polyval(beyond, self.air_end)
 
     def air_energy(self, stroke):
-        """Work stored in the fitted air spring from stroke 0."""
-        integral = np.polynomial.polynomial.polyint(self.air)
-        return np.polynomial.polynomial.polyval(np.asarray(stroke, float), integral)
+        """Work stored in the native air spring from stroke 0."""
+        stroke = np.asarray(stroke, float)
+        beyond = np.maximum(stroke - self.air_fit_stroke, 0.0)
+        return polyval(stroke, polyint(self.air)) + polyval(beyond, polyint(self.air_end))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -143,22 +151,32 @@ def _unit_hertz_fit(exponent: float) -> tuple[tuple[float, ...], float]:
     return tuple(map(float, best.x)), float(np.max(np.abs(best.fun / weight)))
 
 
-def _fit_air_spring(cfg: Config, top: float) -> tuple[tuple[float, ...], float]:
-    """Cubic through the preload at stroke 0, least squares over [0, top]; and its largest error."""
+def _fit_cubic(stroke: np.ndarray, force: np.ndarray, constant: float) -> tuple[float, ...]:
+    """Least-squares cubic in ``stroke`` through ``constant`` at stroke 0."""
+    basis = np.column_stack([stroke, stroke**2, stroke**3])
+    rest, *_ = np.linalg.lstsq(basis, force - constant, rcond=None)
+    return (constant, *map(float, rest))
+
+
+def _fit_air_spring(cfg: Config, top: float, end: float) -> tuple[tuple[float, ...], tuple[float, ...], float]:
+    """Two cubics for the air spring (MuJoCo's tendon springs are cubics): through the preload
+    over [0, top], then one more from zero at ``top`` for the rise toward the stroke limit over
+    [top, end] (a second tendon, slack below ``top``). And the largest relative error."""
     d = cfg.damper
     stroke = np.linspace(0.0, top, AIR_FIT_POINTS)
     law = forces.air_force(stroke, d)
-    preload = float(law[0])
-    basis = np.column_stack([stroke, stroke**2, stroke**3])
-    rest, *_ = np.linalg.lstsq(basis, law - preload, rcond=None)
-    coefficients = (preload, *map(float, rest))
-    fit = np.polynomial.polynomial.polyval(stroke, coefficients)
+    first = _fit_cubic(stroke, law, float(law[0]))
+    end_stroke = np.linspace(top, end, AIR_FIT_POINTS)
+    end_law = forces.air_force(end_stroke, d)
+    second = _fit_cubic(end_stroke - top, end_law - polyval(end_stroke, first), 0.0)
+    both = np.concatenate([stroke, end_stroke[1:]])
+    fit = polyval(both, first) + polyval(np.maximum(both - top, 0.0), second)
     if np.any(np.diff(fit) <= 0.0):
         raise ConfigError(
             f"physics.air_fit_stroke: the cubic fit of the air spring over [0, {top:g}] m is not "
             "rising throughout; use a shorter range or physics.model = \"callbacks\""
         )
-    return coefficients, float(np.max(np.abs(fit / law - 1.0)))
+    return first, second, float(np.max(np.abs(fit / np.concatenate([law, end_law[1:]]) - 1.0)))
 
 
 def native_mapping(cfg: Config, cond: Condition | None = None) -> NativeMapping:
@@ -175,11 +193,12 @@ def native_mapping(cfg: Config, cond: Condition | None = None) -> NativeMapping:
         raise ConfigError(
             f"physics.air_fit_stroke: must not exceed damper.stroke_limit ({d.stroke_limit:g} m), got {top:g}"
         )
-    air, error = _fit_air_spring(cfg, top)
+    end = top + AIR_END_FRACTION * (d.stroke_limit - top)
+    air, air_end, error = _fit_air_spring(cfg, top, end)
     if error > AIR_FIT_ERROR_LIMIT:
         raise ConfigError(
-            f"physics.air_fit_stroke: the cubic fit of the air spring over [0, {top:g}] m is off by "
-            f"{100 * error:.1f} % (limit {100 * AIR_FIT_ERROR_LIMIT:g} %); use a shorter range or "
+            f"physics.air_fit_stroke: the cubic fits of the air spring over [0, {top:g}, {end:.3g}] m are off "
+            f"by {100 * error:.1f} % (limit {100 * AIR_FIT_ERROR_LIMIT:g} %); use a shorter range or "
             "physics.model = \"callbacks\""
         )
     coefficients = forces.damper_coefficients(d)
@@ -195,12 +214,14 @@ def native_mapping(cfg: Config, cond: Condition | None = None) -> NativeMapping:
     solimp = (floor * PENALTY_IMPEDANCE, PENALTY_IMPEDANCE, width * penetration, midpoint, power)
     scale = 1.0 if cond is None else cond.friction_scale
     # The strut's rest: fitted air spring against the lock's stiffness (stroke < 0).
-    lock_stroke = brentq(lambda s: float(np.polynomial.polynomial.polyval(s, air)) + d.stop_stiffness * s,
+    lock_stroke = brentq(lambda s: float(polyval(s, air)) + d.stop_stiffness * s,
                          -2.0 * air[0] / d.stop_stiffness, 0.0, xtol=1e-15)
     return NativeMapping(
         lock_length=geometry(cfg).l_max,
         air=air,
         air_fit_stroke=top,
+        air_end=air_end,
+        air_end_stroke=end,
         air_fit_error=error,
         oil=coefficients["oil_comp"],
         oil_extension_ratio=coefficients["oil_ext"] / coefficients["oil_comp"],
@@ -290,6 +311,14 @@ def _strut(spec: mujoco.MjSpec, i: int, mapping: NativeMapping) -> None:
     tendon.limited = mujoco.mjtLimited.mjLIMITED_TRUE
     tendon.range = [mapping.lock_length - mapping.stroke_limit, mapping.lock_length]
     tendon.solimp_limit = _flat(PENALTY_IMPEDANCE)
+    # the second cubic: a tendon along the pillar whose spring is slack until air_fit_stroke
+    # (MuJoCo's spring deadband [lower, upper]; the upper end is never reached)
+    end = spec.add_tendon(name=f"gas{i}", width=0.01, rgba=[0.9, 0.2, 0.2, 0.0])
+    end.wrap_site(f"A{i}")
+    end.wrap_site(f"C{i}")
+    _, e1, e2, e3 = mapping.air_end
+    end.stiffness = [e1, -e2, e3]
+    end.springlength = [mapping.lock_length - mapping.air_fit_stroke, mapping.lock_length + 1.0]
     actuator = spec.actuator(f"damper{i}")
     actuator.name = f"preload{i}"
     actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
@@ -603,10 +632,9 @@ def landing_result(nvh: NativeVehicle, cfg: Config, condition: str, states: np.n
 def _validity_notes(mapping: NativeMapping, stroke: np.ndarray, rec: _Records) -> list[str]:
     """Where this landing left the ranges the native model was fitted over."""
     notes = []
-    if stroke.max() > mapping.air_fit_stroke:
+    if stroke.max() > mapping.air_end_stroke:
         notes.append(f"native model: stroke {1e3 * stroke.max():.1f} mm is beyond the air spring's fit "
-                     f"({1e3 * mapping.air_fit_stroke:.0f} mm): the native air spring is softer there "
-                     "(set physics.air_fit_stroke)")
+                     f"({1e3 * mapping.air_end_stroke:.0f} mm): the native air spring is softer there")
     penetration = float(-rec.distance.min())
     if penetration > mapping.contact_penetration:
         notes.append(f"native model: a pad penetration of {1e3 * penetration:.1f} mm is beyond the contact "

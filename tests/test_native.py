@@ -136,11 +136,13 @@ def settle(model, data, force, seconds=3.0):
 def test_native_strut_holds_the_polytropic_law(reference_cfg, mapping):
     d = reference_cfg.damper
     model = strut_rig(mapping)
-    for load in (35e3, 60e3, 85e3):
+    strokes = []
+    for load in (35e3, 60e3, 85e3, 160e3, 250e3):  # the last two on the second cubic
         data = mujoco.MjData(model)
-        stroke = settle(model, data, load)
-        assert 0.0 < stroke < mapping.air_fit_stroke
-        assert air_law(stroke, d) == pytest.approx(load, rel=0.02), load
+        strokes.append(settle(model, data, load))
+        assert 0.0 < strokes[-1] < mapping.air_end_stroke
+        assert air_law(strokes[-1], d) == pytest.approx(load, rel=0.02), load
+    assert strokes[-1] > strokes[-2] > mapping.air_fit_stroke
     # below the preload the strut rests on its lock: stroke -(preload - load) / stop stiffness
     preload = d.air_area * (d.p0 - d.p_atm)
     data = mujoco.MjData(model)
@@ -302,8 +304,10 @@ def test_compare_command_writes_json_and_figure(reference_path, tmp_path):
 
 
 def test_stroke_beyond_the_air_fit_is_noted(native_cfg):
-    result = simulate(with_overrides(native_cfg, {"physics.air_fit_stroke": 0.1}), "cond1", record=False)
-    assert result.s_max > 0.1 and any("air spring" in note for note in result.notes)
+    soft = {"damper.p0": 2.2e6, "damper.orifice_comp": 2e-4, "conditions.cond1.v_vertical": 5.0}
+    result = simulate(with_overrides(native_cfg, soft), "cond1", record=False)
+    end = nm.native_mapping(with_overrides(native_cfg, soft)).air_end_stroke
+    assert result.s_max > end and any("air spring" in note for note in result.notes)
 
 
 def test_lock_equilibrium_has_zero_native_strut_force(mapping):
