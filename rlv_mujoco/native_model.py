@@ -393,6 +393,9 @@ def build_native_spec(cfg: Config, cond: Condition | None = None, timestep: floa
     spec.option.impratio = _stick_impratio()
     # conjugate gradient: within 0.2 % of Newton's responses here (docs/native.md), at 2.5x the speed
     spec.option.solver = mujoco.mjtSolver.mjSOL_CG
+    # every contact and limit acts through the vehicle body: one island, and looking for more
+    # costs a fifth of the step (the landing comes out the same to the last digit)
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
     legs = cfg.vehicle.legs
     for i in range(legs):
         _strut(spec, i, mapping)
