@@ -206,7 +206,8 @@ def model(
         output.write_text(text)
     except OSError as exc:
         raise RlvError(f"{output}: cannot write ({exc.strerror})") from None
-    out.print(f"model written to {output}; open it with: python -m mujoco.viewer --mjcf {output}")
+    out.print(f"model written to {output}")
+    out.print(f"open it in MuJoCo's viewer: python -m mujoco.viewer --mjcf {output}", soft_wrap=True)
 
 
 # --- one landing --------------------------------------------------------------------------------
@@ -236,6 +237,18 @@ def landing_rows(result, cfg) -> list[tuple[str, str, str]]:
     return rows
 
 
+TimestepOpt = Annotated[Optional[float], typer.Option(help="Integration timestep, s (default: the model's)")]
+
+
+def _timestep(timestep: float | None) -> float:
+    from .vehicle import TIMESTEP
+
+    dt = TIMESTEP if timestep is None else timestep
+    if not (dt > 0 and math.isfinite(dt)):
+        raise RlvError(f"--timestep: must be > 0, got {dt:g}")
+    return dt
+
+
 @command(outputs=("rrd", "plot"))
 def simulate(
     config: ConfigArg,
@@ -244,16 +257,13 @@ def simulate(
     json_: JsonOpt = None,
     rrd: Annotated[Optional[Path], typer.Option(help="Also record the landing for the rerun viewer")] = None,
     plot: Annotated[Optional[Path], typer.Option(help="Also plot the landing to FILE.png")] = None,
-    timestep: Annotated[Optional[float], typer.Option(help="Integration timestep, s (default: the model's)")] = None,
+    timestep: TimestepOpt = None,
 ) -> None:
     """Simulate one landing and report its responses."""
     from .landing import simulate as run
-    from .vehicle import TIMESTEP
 
     cfg = _load(config, set_)
-    dt = TIMESTEP if timestep is None else timestep
-    if not (dt > 0 and math.isfinite(dt)):
-        raise RlvError(f"--timestep: must be > 0, got {dt:g}")
+    dt = _timestep(timestep)
     result = run(cfg, condition, timestep=dt, record=rrd is not None or plot is not None)
     console = _console(json_)
     console.print(_table(f"Landing {condition} ({config}, {cfg.physics.model} physics)", landing_rows(result, cfg)))
@@ -275,25 +285,20 @@ def simulate(
         console.print(f"plot written to {plot}")
 
 
-@command()
+@command(outputs=("plot",))
 def compare(
     config: ConfigArg,
     condition: Annotated[str, typer.Option("-c", "--condition", help="A condition name under [conditions]")],
     set_: SetOpt = None,
     json_: JsonOpt = None,
     plot: Annotated[Optional[Path], typer.Option(help="Both landings on one figure, FILE.png")] = None,
-    timestep: Annotated[Optional[float], typer.Option(help="Integration timestep, s (default: the model's)")] = None,
+    timestep: TimestepOpt = None,
 ) -> None:
     """Land one condition with both physics paths (the callbacks and stock MuJoCo's native model)."""
     from .native_model import compare_paths
-    from .vehicle import TIMESTEP
 
     cfg = _load(config, set_)
-    dt = TIMESTEP if timestep is None else timestep
-    if not (dt > 0 and math.isfinite(dt)):
-        raise RlvError(f"--timestep: must be > 0, got {dt:g}")
-    if plot is not None:
-        writable_file(plot)
+    dt = _timestep(timestep)
     result = compare_paths(cfg, condition, timestep=dt, record=plot is not None)
     console = _console(json_)
     table = Table(title=f"Landing {condition}, callbacks vs native ({config})", title_justify="left")

@@ -4,12 +4,14 @@ The callback path (landing.py) applies the paper's laws from this process at eve
 MJCF cannot land anywhere else. Here the same vehicle (vehicle.build_spec) carries MuJoCo's own
 mechanisms instead, derived from the config (docs/native.md has the mapping and its limits):
 
-- air spring: the pillar tendon's polynomial stiffness (a cubic fit of the polytropic law over
-  the stroke range) plus the preload, a constant-force actuator (affine bias) on the tendon;
-- orifice: the tendon's quadratic damping, the v|v| term of the compression orifice;
-- seal: the tendon's friction loss; lock and bottoming: the tendon's length limits;
-- ground: one explicit contact pair per pad (elliptic cone, Coulomb mu_dynamic), its solref and
-  solimp making a linear spring with IMPACT's damping ramp over the depth.
+- air spring: the pillar tendon's polynomial spring (a cubic fit of the polytropic law), a second
+  tendon's spring slack until the first fit's end (the rise toward the stroke limit), and the
+  preload as a constant-force actuator (affine bias) on the pillar;
+- orifice: the pillar's polynomial damping, the v|v| term of the compression orifice;
+- seal: the pillar's friction loss; lock and bottoming: the pillar's length limits;
+- footpad: a body on a ball joint at C, its rolling friction holding it flat on the ground;
+- ground: two contact pairs per pad (elliptic cones, Coulomb mu_dynamic), one whose impedance
+  curve is fitted to IMPACT's k q^e, one with IMPACT's damping ramped over its depth.
 
 Contacts, limits and the seal are soft constraints at a small impedance d. Their force is then
 (aref - a1) / R, with R = (1 - d) / d * diagApprox and a1 the constraint's acceleration: given
@@ -17,7 +19,9 @@ direct (negative) solref values it is a spring-damper in newtons, whatever d, pl
 d / (1 - d) / diagApprox (a fraction of a kilogram here). diagApprox is MuJoCo's compile-time
 inverse weight of the body or tendon, read from the compiled model.
 
-Landings run through ``mujoco.rollout`` (C threads, no Python per step), one or many at a time.
+"Native" means MuJoCo's own mechanisms; the callback path's laws compiled in C (native/laws.c)
+are another thing. Landings run through ``mujoco.rollout`` (C threads, no Python per step), one
+or many at a time.
 """
 
 from __future__ import annotations
@@ -53,9 +57,9 @@ AIR_END_FRACTION = 2.0 / 3.0  # the second cubic covers this much of the stroke 
 CONTACT_LOAD_FACTOR = 2.0  # the contact fit covers pad loads up to this times design_contact_load
 ROLL_MARGIN = 30.0  # rolling friction of the footpads, in units of the moment sliding friction puts on them
 SHELL_MASS_FRACTION = 1e-3  # of the lower mass, left on the shell when the footpad takes the rest
-# Per leg, in this order: tendon length and rate, the limits' force, the pad's ground distance,
-# its contact (CONTACT_FIELDS) and the world positions of A, B, C. Read back by sensor name.
 PAIRS_PER_PAD = 2  # the contact spring and the contact damper
+# Sensors per leg: the pillar's length and rate and its limits' force, the pad's ground distance,
+# its contacts (these fields of each) and the world positions of A, B, C; read back by name.
 CONTACT_FIELDS = (  # MuJoCo writes them in its enum order: keep this one
     ("found", mujoco.mjtConDataField.mjCONDATA_FOUND, 1),
     ("force", mujoco.mjtConDataField.mjCONDATA_FORCE, 3),
@@ -189,10 +193,9 @@ def native_mapping(cfg: Config, cond: Condition | None = None) -> NativeMapping:
             "pad on a height field, each with the whole pad stiffness); use physics.model = \"callbacks\""
         )
     top = cfg.physics.air_fit_stroke or cfg.requirements.stroke_max
-    if top > d.stroke_limit:
-        raise ConfigError(
-            f"physics.air_fit_stroke: must not exceed damper.stroke_limit ({d.stroke_limit:g} m), got {top:g}"
-        )
+    if top >= d.stroke_limit:
+        field = "physics.air_fit_stroke" if cfg.physics.air_fit_stroke else "requirements.stroke_max (the air fit's default)"
+        raise ConfigError(f"{field}: must be below damper.stroke_limit ({d.stroke_limit:g} m) for the native model, got {top:g}")
     end = top + AIR_END_FRACTION * (d.stroke_limit - top)
     air, air_end, error = _fit_air_spring(cfg, top, end)
     if error > AIR_FIT_ERROR_LIMIT:
@@ -721,7 +724,8 @@ def rollout_landings(cfg: Config, designs: Sequence[dict], conditions: Sequence[
     in every condition, stepped by ``mujoco.rollout`` on ``threads`` C threads of this process.
 
     Returns one row per (design, condition), design-major: ``design`` (its index), ``condition``,
-    ``status`` ("ok" or "failed"), ``error`` and, when ok, the responses of LandingResult.to_dict.
+    ``status`` ("ok" or "failed"), ``error`` and, when ok, the responses of LandingResult.to_dict
+    and its ``notes``.
     ``progress(done, total)`` is called after each batch."""
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ConfigError(f"threads: must be a whole number >= 1, got {threads!r}")
@@ -761,7 +765,8 @@ def _roll_chunk(ready: list, cfg: Config, timestep: float, threads: int) -> list
             except RlvError as exc:
                 rows.append({"design": index, "condition": name, "status": "failed", "error": str(exc)})
                 continue
-            rows.append({"design": index, "status": "ok", "error": None, **result.to_dict()})
+            rows.append({"design": index, "status": "ok", "error": None, "notes": list(result.notes),
+                         **result.to_dict()})
     return rows
 
 
