@@ -330,7 +330,7 @@ def _strut(spec: mujoco.MjSpec, i: int, mapping: NativeMapping) -> None:
 
 def _footpad(spec: mujoco.MjSpec, i: int, cfg: Config) -> None:
     """Move leg i's pad sphere and lower mass from the shell onto a footpad body on a ball joint
-    at C, as model.md's footpad sits: its rolling friction keeps it from rolling, so the ground
+    at C, as docs/model.md's footpad sits: its rolling friction keeps it from rolling, so the ground
     acts on the leg at C and the slip is C's (the callback law's assumptions)."""
     shell = spec.body(f"shell{i}")
     pad = spec.geom(f"pad{i}")
@@ -552,7 +552,7 @@ def _mechanical_energy(model: mujoco.MjModel, state: np.ndarray) -> tuple[float,
 
 def _energy_budget(nvh: NativeVehicle, rec: _Records, stroke: np.ndarray, rate: np.ndarray,
                    states: np.ndarray, dt: float) -> tuple[dict, float]:
-    """The budget of model.md with the native terms; the contact's work is MuJoCo's own (its
+    """The budget of docs/model.md with the native terms; the contact's work is MuJoCo's own (its
     force times the contact velocity, from the contact sensors)."""
     mapping = nvh.mapping
     kinetic0, gravity0 = _mechanical_energy(nvh.model, states[0])

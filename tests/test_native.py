@@ -101,7 +101,7 @@ def test_written_mjcf_lands_like_simulate(reference_cfg, native_cfg, tmp_path):
 
 
 def air_law(stroke, d):
-    """model.md's polytropic air spring, written out here."""
+    """docs/model.md's polytropic air spring, written out here."""
     return d.air_area * (d.p0 * (d.v0 / (d.v0 - d.air_area * stroke)) ** d.gamma - d.p_atm)
 
 
