@@ -2,7 +2,7 @@
   <compiler angle="radian" inertiafromgeom="false"/>
 
   <option timestep="0.0002" impratio="8991" cone="elliptic" solver="CG">
-    <flag autoreset="disable"/>
+    <flag autoreset="disable" island="disable"/>
   </option>
 
   <size nkey="2"/>

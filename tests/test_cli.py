@@ -85,8 +85,9 @@ def test_model_command_writes_mjcf(reference_path, tmp_path):
     import mujoco
 
     model = mujoco.MjModel.from_xml_path(str(target))
-    # 6 (body) + 4 hinges + 4 ball-jointed footpads; four preload actuators, four pillars
-    assert model.nv == 6 + 4 + 4 * 3 and model.nu == 4 and model.ntendon == 4
+    # 6 (body) + 4 hinges + 4 ball-jointed footpads; four preload actuators; per leg the pillar
+    # and the air spring's second tendon
+    assert model.nv == 6 + 4 + 4 * 3 and model.nu == 4 and model.ntendon == 8
 
 
 def test_conditions_needs_a_condition_space(reference_path, tmp_path):

@@ -6,6 +6,7 @@ test, and the whole vehicle against the callback path and against statics (the p
 weight).
 """
 
+import dataclasses
 import json
 import math
 
@@ -228,8 +229,16 @@ def test_native_friction_is_coulomb_at_mu_dynamic(reference_cfg, mapping):
 # --- bad input ------------------------------------------------------------------------------------
 
 
+def test_an_exponent_the_impedance_cannot_follow_is_refused(native_cfg):
+    # the config's own range stops exponents below 1; a config built in code can still hold one
+    soft = dataclasses.replace(native_cfg, contact=dataclasses.replace(native_cfg.contact, exponent=0.7))
+    with pytest.raises(ConfigError) as error:
+        simulate(soft, "cond1", duration=0.01)
+    message = str(error.value)
+    assert message.startswith("contact.exponent") and "k q^0.7" in message and "\n" not in message
+
+
 @pytest.mark.parametrize("overrides, needle", [
-    ({"contact.exponent": 0.7}, "contact.exponent"),
     ({"physics.air_fit_stroke": 0.3}, "physics.air_fit_stroke"),
     ({"physics.air_fit_stroke": 0.24}, "physics.air_fit_stroke"),  # the cubic cannot follow it there
     ({"ground.kind": "hfield", "ground.amplitude": 0.05}, "ground.kind"),
