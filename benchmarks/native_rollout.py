@@ -49,17 +49,22 @@ def native_run(cfg, designs: list[dict], threads: int) -> tuple[float, list[dict
     return time.perf_counter() - start, rows
 
 
-def agreement(callback_rows: list[dict], native_rows: list[dict]) -> dict:
-    """Median and largest |native / callbacks - 1| of each response over the landings both made."""
+def agreement(callback_rows: list[dict], native_rows: list[dict]) -> tuple[dict, dict]:
+    """|native / callbacks - 1| of each response over the landings both made, and for each
+    condition and response the worst landing: (difference, design, callbacks s_max, native notes)."""
     reference = {(r["design"], r["condition"]): r for r in callback_rows if r["status"] == "ok"}
     out = {c: {k: [] for k in KEYS} for c in CONDITIONS}
+    worst: dict = {}
     for row in native_rows:
         ref = reference.get((row["design"], row["condition"]))
         if row["status"] != "ok" or ref is None:
             continue
         for key in KEYS:
-            out[row["condition"]][key].append(abs(row[key] / ref[key] - 1.0))
-    return out
+            difference = row[key] / ref[key] - 1.0
+            out[row["condition"]][key].append(abs(difference))
+            if abs(difference) > abs(worst.get((row["condition"], key), (0.0,))[0]):
+                worst[row["condition"], key] = (difference, row["design"], ref["s_max"], row.get("notes") or [])
+    return out, worst
 
 
 def main() -> None:
@@ -94,7 +99,7 @@ def main() -> None:
     med = statistics.median
     failed = {p: sum(row["status"] != "ok" for row in rows[p]) for p in rows}
     rate = {p: landings / med(times[p]) for p in times}
-    agree = agreement(rows["callbacks"], rows["native"])
+    agree, worst = agreement(rows["callbacks"], rows["native"])
     cpu = subprocess.run(["sh", "-c", "lscpu | grep 'Model name' | sed 's/.*: *//'"], capture_output=True,
                          text=True).stdout.strip()
     lines = [
@@ -127,6 +132,10 @@ def main() -> None:
     for condition in CONDITIONS:
         lines.append(f"| {condition} | " + " | ".join(
             f"{100 * med(agree[condition][k]):.2f} / {100 * max(agree[condition][k]):.1f}" for k in KEYS) + " |")
+    lines += ["", "The largest of each:", ""]
+    for (condition, key), (difference, design, stroke, notes) in sorted(worst.items()):
+        lines.append(f"- {condition} {key}: {100 * difference:+.1f} % (design {design}, callback s_max "
+                     f"{1e3 * stroke:.0f} mm{'; ' + notes[0] if notes else ''})")
     lines.append("")
     text = "\n".join(lines)
     print(text)
