@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import time
@@ -34,19 +35,26 @@ CONDITIONS = ["cond1", "cond2"]
 KEYS = ("a_max", "f_max", "s_max", "c_min")
 
 
-def callbacks_run(cfg, designs: list[dict], workers: int) -> tuple[float, list[dict]]:
+def cpu_seconds() -> float:
+    """CPU time of this process (all its threads) and of its finished worker processes."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def callbacks_run(cfg, designs: list[dict], workers: int) -> tuple[float, float, list[dict]]:
     tasks = [(i, design, CONDITIONS) for i, design in enumerate(designs)]
-    start = time.perf_counter()
+    cpu, start = cpu_seconds(), time.perf_counter()
+    # the pool's workers are joined when the run ends, so their CPU time is counted
     results = list(run_local(evaluate_sample, dict(cfg.raw), make_batches(tasks, workers), workers=workers))
-    elapsed = time.perf_counter() - start
+    elapsed, cpu = time.perf_counter() - start, cpu_seconds() - cpu
     rows = [{"design": sample, **row} for sample, _, rows_ in results for row in rows_]
-    return elapsed, rows
+    return elapsed, cpu, rows
 
 
-def native_run(cfg, designs: list[dict], threads: int) -> tuple[float, list[dict]]:
-    start = time.perf_counter()
+def native_run(cfg, designs: list[dict], threads: int) -> tuple[float, float, list[dict]]:
+    cpu, start = cpu_seconds(), time.perf_counter()
     rows = rollout_landings(cfg, designs, CONDITIONS, threads=threads)
-    return time.perf_counter() - start, rows
+    return time.perf_counter() - start, cpu_seconds() - cpu, rows
 
 
 def agreement(callback_rows: list[dict], native_rows: list[dict]) -> tuple[dict, dict]:
@@ -82,18 +90,21 @@ def main() -> None:
     rollout_landings(native_cfg, designs[:2], CONDITIONS)  # warm up the contact fit and imports
 
     times: dict[str, list[float]] = {"callbacks": [], "native": []}
+    cpus: dict[str, list[float]] = {"callbacks": [], "native": []}
     rows: dict[str, list[dict]] = {}
     for r in range(args.repeats):
         for path in ("callbacks", "native") if r % 2 == 0 else ("native", "callbacks"):
-            elapsed, rows[path] = (callbacks_run(cfg, designs, 2) if path == "callbacks"
-                                   else native_run(native_cfg, designs, 2))
+            elapsed, cpu, rows[path] = (callbacks_run(cfg, designs, 2) if path == "callbacks"
+                                        else native_run(native_cfg, designs, 2))
             times[path].append(elapsed)
-            print(f"run {r + 1}: {path} {elapsed:.1f} s", flush=True)
+            cpus[path].append(cpu)
+            print(f"run {r + 1}: {path} {elapsed:.1f} s wall, {cpu:.1f} s CPU", flush=True)
     scaling = {1: [], 2: []}
     subset = designs[: args.scaling_designs]
     for r in range(2):
         for threads in (1, 2) if r % 2 == 0 else (2, 1):
-            scaling[threads].append(native_run(native_cfg, subset, threads)[0])
+            elapsed, cpu, _ = native_run(native_cfg, subset, threads)
+            scaling[threads].append((elapsed, cpu))
     load_after = os.getloadavg()
 
     med = statistics.median
@@ -112,17 +123,27 @@ def main() -> None:
         f"{args.repeats} runs of each path, alternated; whole runs timed (pool start-up, model building, "
         "responses included).",
         "",
-        "| path | median wall time (s) | runs (s) | landings/s | failed |",
-        "| --- | ---: | --- | ---: | ---: |",
-        f"| callbacks: 2 worker processes (doe.runners.run_local) | {med(times['callbacks']):.1f} | "
-        f"{', '.join(f'{t:.1f}' for t in times['callbacks'])} | {rate['callbacks']:.1f} | {failed['callbacks']} |",
-        f"| native: mujoco.rollout, 2 threads, one process | {med(times['native']):.1f} | "
-        f"{', '.join(f'{t:.1f}' for t in times['native'])} | {rate['native']:.1f} | {failed['native']} |",
+        "| path | median wall time (s) | runs (s) | landings/s | CPU s per landing | failed |",
+        "| --- | ---: | --- | ---: | ---: | ---: |",
+    ]
+    for path, label in (("callbacks", "callbacks: 2 worker processes (doe.runners.run_local)"),
+                        ("native", "native: mujoco.rollout, 2 threads, one process")):
+        lines.append(f"| {label} | {med(times[path]):.1f} | {', '.join(f'{t:.1f}' for t in times[path])} | "
+                     f"{rate[path]:.1f} | {med(cpus[path]) / landings:.3f} | {failed[path]} |")
+    per_landing = {p: med(cpus[p]) / landings for p in cpus}
+    one, two = (med([w for w, _ in scaling[k]]) for k in (1, 2))
+    share = med([c / w for k in (1, 2) for w, c in scaling[k]])
+    lines += [
         "",
-        f"Ratio native / callbacks in landings per second: **{rate['native'] / rate['callbacks']:.2f}x**.",
+        f"Ratio native / callbacks: **{rate['native'] / rate['callbacks']:.2f}x** in landings per second, "
+        f"**{per_landing['callbacks'] / per_landing['native']:.2f}x** in landings per CPU second (CPU time of "
+        "the process and its workers: what the landings cost, whatever share of the machine they got).",
         "",
-        f"mujoco.rollout on {len(subset)} designs x 2 conditions: 1 thread {med(scaling[1]):.1f} s, "
-        f"2 threads {med(scaling[2]):.1f} s (speed-up {med(scaling[1]) / med(scaling[2]):.2f}x; medians of 2, alternated).",
+        f"mujoco.rollout on {len(subset)} designs x 2 conditions: 1 thread {one:.1f} s, 2 threads {two:.1f} s "
+        f"(speed-up {one / two:.2f}x; medians of 2, alternated). This machine schedules by session "
+        f"(autogroup): this run's session got {share:.2f} of a core on median whatever its number of "
+        "threads, so a thread speed-up cannot show here; the worker processes of the callback path share "
+        "the same session and the same limit.",
         "",
         "The two paths' responses on the same landings (median / largest |native / callbacks - 1|, percent):",
         "",
