@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Sequence
 
 import mujoco
@@ -36,14 +36,14 @@ import numpy as np
 from mujoco import rollout
 from numpy.polynomial.polynomial import polyint, polyval
 from scipy.optimize import brentq, least_squares
-from scipy.spatial.transform import Rotation
 
 from . import forces
 from .config import Condition, Config, apply_design, with_overrides
 from .errors import ConfigError, GeometryError, RlvError, SimulationError
 from .geometry import geometry
 from .landing import (
-    ENERGY_ERROR_LIMIT, LandingResult, Trajectory, initial_state as landing_initial_state, rim_clearance, simulate,
+    ENERGY_ERROR_LIMIT, EXTENSION_CHUNK, EXTENSION_FACTOR, MAX_STEPS, GroundFrame, LandingResult, Trajectory,
+    _Judge, _run_length, body_axis, initial_state as landing_initial_state, simulate, tilt_deg,
 )
 from .vehicle import TIMESTEP, VehicleModel, build_spec, vehicle_model
 
@@ -430,9 +430,9 @@ def build_native(cfg: Config, cond: Condition | None = None, timestep: float = T
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
-def touchdown(nvh: NativeVehicle, cfg: Config, cond: Condition) -> mujoco.MjData:
+def touchdown(nvh: NativeVehicle, cfg: Config, cond: Condition, name: str = "droptest") -> mujoco.MjData:
     """The condition's initial state (landing.initial_state) with the struts on the native lock."""
-    return landing_initial_state(nvh.vm, cfg, cond, lock_stroke=nvh.mapping.lock_stroke)
+    return landing_initial_state(nvh.vm, cfg, cond, GroundFrame(nvh.vm), name, lock_stroke=nvh.mapping.lock_stroke)
 
 
 def _state_vector(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -575,10 +575,16 @@ def _energy_budget(nvh: NativeVehicle, rec: _Records, stroke: np.ndarray, rate: 
     return {"initial": initial, "final": final, "dissipated_damper": damper, "dissipated_contact": contact}, error
 
 
-def landing_result(nvh: NativeVehicle, cfg: Config, condition: str, states: np.ndarray, sensors: np.ndarray,
-                   timestep: float, record: bool = True, wall_time: float = 0.0) -> LandingResult:
-    """The responses, energy budget and (``record``) trajectory of one native landing, from its
-    rollout states and sensors (:func:`run_rollout`), as landing.simulate reports them."""
+def hull_distances(cfg: Config, qpos: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """(n, 2) distance from a plane ground through the origin of the lowest points of the hull's
+    bottom and top rims (the body points of the callback path's verdict)."""
+    axis = body_axis(qpos)
+    rim = cfg.vehicle.radius * np.sqrt(np.clip(1.0 - (axis @ normal) ** 2, 0.0, 1.0))
+    ends = [qpos[:, 0:3] + sign * cfg.vehicle.cg_height * axis for sign in (-1.0, 1.0)]
+    return np.column_stack([end @ normal - rim for end in ends])
+
+
+def _check_finite(states: np.ndarray, sensors: np.ndarray, condition: str, timestep: float) -> None:
     if not (np.all(np.isfinite(states)) and np.all(np.isfinite(sensors))):
         finite = np.all(np.isfinite(states), axis=1) & np.all(np.isfinite(sensors), axis=1)
         raise SimulationError(
@@ -586,8 +592,21 @@ def landing_result(nvh: NativeVehicle, cfg: Config, condition: str, states: np.n
             f"(condition {condition}, timestep {timestep:g} s): non-finite state; check the stiffnesses "
             "and masses or try a smaller timestep"
         )
-    legs = cfg.vehicle.legs
-    rec = _Records.read(nvh, states, sensors, legs)
+
+
+def landing_result(nvh: NativeVehicle, cfg: Config, condition: str, states: np.ndarray, sensors: np.ndarray,
+                   timestep: float, record: bool = True, wall_time: float = 0.0,
+                   verdict: str | None = None) -> LandingResult:
+    """The responses, verdict, energy budget and (``record``) trajectory of one native landing,
+    from its rollout states and sensors (:func:`run_rollout`), as landing.simulate reports them.
+    ``verdict``: the judge's ("settled", "tipped" or None, undecided)."""
+    _check_finite(states, sensors, condition, timestep)
+    rec = _Records.read(nvh, states, sensors, cfg.vehicle.legs)
+    if not np.any(rec.distance < 0.0):
+        raise SimulationError(
+            f"no footpad touched the ground in condition {condition} within {(len(states) - 1) * timestep:g} s: "
+            "the vehicle is still falling; give the condition a longer duration"
+        )
     n = states.shape[0]
     t = np.arange(n) * timestep
     stroke, rate = nvh.mapping.lock_length - rec.length, -rec.rate
@@ -603,36 +622,75 @@ def landing_result(nvh: NativeVehicle, cfg: Config, condition: str, states: np.n
             f"(limit {100 * ENERGY_ERROR_LIMIT:.0f} %): timestep {timestep:g} s is too coarse for these "
             "stiffnesses and masses; try a smaller timestep"
         )
-    axis = Rotation.from_quat(rec.qpos[:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
-    clearance = rim_clearance(cfg, rec.qpos[:, 0:3], axis, nvh.vm.ground_normal)
-    tilt = np.degrees(np.arccos(np.clip(axis @ axis[0], -1.0, 1.0)))
+    body = hull_distances(cfg, rec.qpos, nvh.vm.ground_normal)
+    clearance, tilt = body.min(axis=1), tilt_deg(rec.qpos)
     k_a, k_c = int(np.argmax(accel_mag)), int(np.argmin(clearance))
-    k_f = int(np.argmax(strut.max(axis=1)))
-    k_s = int(np.argmax(stroke.max(axis=1)))
+    k_f, k_s = int(np.argmax(strut.max(axis=1))), int(np.argmax(stroke.max(axis=1)))
     tilt_max = float(tilt.max())
+    stable = bool(tilt_max < cfg.requirements.tipping_limit_deg and clearance.min() > 0.0)
     trajectory = None
     if record:
         trajectory = Trajectory(
             time=t, qpos=rec.qpos, qvel=rec.qvel, accel=accel, stroke=stroke, stroke_rate=rate,
             strut_force=strut, contact_force=rec.contact_force_world(), pad_distance=rec.distance,
+            # the native hull has no ground contact (docs/native.md): the ground pushes on it nowhere
+            body_distance=body, body_contact_force=np.zeros((n, 2, 3)),
             clearance=clearance, tilt_deg=tilt, ground_normal=nvh.vm.ground_normal, hard_points=rec.hard_points,
         )
     return LandingResult(
-        condition=condition,
-        a_max=float(accel_mag[k_a]), t_a_max=float(t[k_a]),
-        f_max=float(strut[k_f].max()), t_f_max=float(t[k_f]),
-        s_max=float(stroke[k_s].max()), t_s_max=float(t[k_s]),
-        c_min=float(clearance[k_c]), t_c_min=float(t[k_c]),
-        tilt_max_deg=tilt_max,
-        stable=bool(tilt_max < cfg.requirements.tipping_limit_deg and clearance.min() > 0.0),
+        condition=condition, a_max=float(accel_mag[k_a]), t_a_max=float(t[k_a]),
+        f_max=float(strut[k_f].max()), t_f_max=float(t[k_f]), s_max=float(stroke[k_s].max()),
+        t_s_max=float(t[k_s]), c_min=float(clearance[k_c]), t_c_min=float(t[k_c]), tilt_max_deg=tilt_max,
+        stable=stable, outcome="tipped" if not stable else ("settled" if verdict == "settled" else "unsettled"),
         energy_error=float(energy_error),
         legs=[{"f_max": float(f), "s_max": float(s)} for f, s in zip(strut.max(axis=0), stroke.max(axis=0))],
-        wall_time=wall_time,
-        sim_time=float(t[-1]),
-        energy=energy,
-        trajectory=trajectory,
+        wall_time=wall_time, sim_time=round((n - 1) * timestep, 12), energy=energy, trajectory=trajectory,
         notes=_validity_notes(nvh.mapping, stroke, rec),
     )
+
+
+@dataclass
+class _Flight:
+    """One native landing being stepped: its model, records so far and the verdict's judge."""
+
+    nvh: NativeVehicle
+    cfg: Config
+    condition: str
+    judge: _Judge
+    states: list = field(default_factory=list)
+    sensors: list = field(default_factory=list)
+    verdict: str | None = None
+
+    def look(self) -> None:
+        states, sensors = np.concatenate(self.states), np.concatenate(self.sensors)
+        nq, nv, legs = self.nvh.model.nq, self.nvh.model.nv, self.cfg.vehicle.legs
+        qpos, qvel = states[:, 1:1 + nq], states[:, 1 + nq:1 + nq + nv]
+        pads = np.column_stack([sensors[:, self.nvh.sensors[f"distance{i}"]][:, 0] for i in range(legs)])
+        distance = np.column_stack([pads, hull_distances(self.cfg, qpos, self.nvh.vm.ground_normal)])
+        if np.all(np.isfinite(distance)):
+            self.verdict = self.judge({"qpos": qpos, "qvel": qvel, "distance": distance})
+
+
+def _fly(flights: list[_Flight], starts: np.ndarray, steps: int, limit: int, timestep: float, threads: int) -> None:
+    """``steps`` steps of every flight, then EXTENSION_CHUNK more at a time for those the judge
+    has not decided, up to ``limit`` steps (landing.simulate's extension, in rollout batches)."""
+    states, sensors = run_rollout([f.nvh.model for f in flights], starts, steps, threads=min(threads, len(flights)))
+    for k, flight in enumerate(flights):
+        flight.states, flight.sensors = [states[k]], [sensors[k]]
+        flight.look()
+    done, chunk = steps, max(1, int(round(EXTENSION_CHUNK / timestep)))
+    while done < limit:
+        open_ = [f for f in flights if f.verdict is None]
+        if not open_:
+            return
+        more = min(chunk, limit - done)
+        states, sensors = run_rollout([f.nvh.model for f in open_], np.stack([f.states[-1][-1] for f in open_]),
+                                      more, threads=min(threads, len(open_)))
+        for k, flight in enumerate(open_):  # the start row is the last one already recorded
+            flight.states.append(states[k, 1:])
+            flight.sensors.append(sensors[k, 1:])
+            flight.look()
+        done += more
 
 
 def _validity_notes(mapping: NativeMapping, stroke: np.ndarray, rec: _Records) -> list[str]:
@@ -658,17 +716,21 @@ def _checked(cfg: Config, condition: str) -> Condition:
 
 
 def simulate_native(cfg: Config, condition: str, *, timestep: float = TIMESTEP, duration: float | None = None,
-                    record: bool = True) -> LandingResult:
+                    record: bool = True, extend: bool = True) -> LandingResult:
     """One landing of ``cfg`` in the named condition, in stock MuJoCo (no callbacks): the same
-    LandingResult as landing.simulate, from the native model (docs/native.md)."""
-    cond = _checked(cfg, condition)
+    LandingResult as landing.simulate (its arguments, its verdict and extension), from the native
+    model (docs/native.md)."""
+    cond, _, steps = _run_length(cfg, condition, timestep, duration)
+    _checked(cfg, condition)
     nvh = build_native(cfg, cond, timestep)
-    start = _state_vector(nvh.model, touchdown(nvh, cfg, cond))
-    steps = int(round(float(duration if duration is not None else cond.duration) / timestep))
+    start = _state_vector(nvh.model, touchdown(nvh, cfg, cond, condition))
+    flight = _Flight(nvh, cfg, condition, _Judge(nvh.vm, cfg, GroundFrame(nvh.vm), timestep))
+    limit = min(steps * EXTENSION_FACTOR, MAX_STEPS) if extend else steps
     wall_start = time.perf_counter()
-    states, sensors = run_rollout([nvh.model], start[None, :], steps)
+    _fly([flight], start[None, :], steps, limit, timestep, threads=1)
     wall_time = time.perf_counter() - wall_start
-    return landing_result(nvh, cfg, condition, states[0], sensors[0], timestep, record, wall_time)
+    return landing_result(nvh, cfg, condition, np.concatenate(flight.states), np.concatenate(flight.sensors),
+                          timestep, record, wall_time, flight.verdict)
 
 
 # --- the MJCF for MuJoCo alone ---------------------------------------------------------------------
@@ -710,63 +772,63 @@ def model_xml(cfg: Config, condition: str | None = None) -> str:
 ROLLOUT_CHUNK = 8  # landings per mujoco.rollout call: memory for their per-step states and sensors
 
 
-def _prepared(cfg: Config, design: dict, condition: str, timestep: float):
-    """(native vehicle, its start state, design config), or an RlvError saying why not."""
+def _prepared(cfg: Config, design: dict, condition: str, timestep: float) -> tuple[_Flight, np.ndarray, int]:
+    """The flight of ``design`` in ``condition``, its start state and its steps; or an RlvError
+    saying why it cannot land."""
     case = apply_design(cfg, design) if design else cfg
-    cond = _checked(case, condition)
+    cond, _, steps = _run_length(case, condition, timestep, None)
+    _checked(case, condition)
     nvh = build_native(case, cond, timestep)
-    return nvh, _state_vector(nvh.model, touchdown(nvh, case, cond)), case
+    flight = _Flight(nvh, case, condition, _Judge(nvh.vm, case, GroundFrame(nvh.vm), timestep))
+    return flight, _state_vector(nvh.model, touchdown(nvh, case, cond, condition)), steps
 
 
 def rollout_landings(cfg: Config, designs: Sequence[dict], conditions: Sequence[str], *, threads: int = 2,
                      timestep: float = TIMESTEP, progress=None) -> list[dict]:
     """Native landings of every design (``{name: value}`` of [design_space], applied to ``cfg``)
-    in every condition, stepped by ``mujoco.rollout`` on ``threads`` C threads of this process.
+    in every condition, stepped by ``mujoco.rollout`` on ``threads`` C threads of this process,
+    with landing.simulate's verdict and extension.
 
     Returns one row per (design, condition), design-major: ``design`` (its index), ``condition``,
     ``status`` ("ok" or "failed"), ``error`` and, when ok, the responses of LandingResult.to_dict
-    and its ``notes``.
-    ``progress(done, total)`` is called after each batch."""
+    and its ``notes``. ``progress(done, total)`` is called after each batch."""
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ConfigError(f"threads: must be a whole number >= 1, got {threads!r}")
     cases = [(i, design, name) for i, design in enumerate(designs) for name in conditions]
     rows: list[dict] = []
     for start in range(0, len(cases), ROLLOUT_CHUNK):
-        ready = []
+        by_steps: dict[int, list] = {}  # a rollout batch shares its number of steps
         for index, design, name in cases[start:start + ROLLOUT_CHUNK]:
             try:
-                ready.append((index, name, *_prepared(cfg, design, name, timestep)))
+                flight, state, steps = _prepared(cfg, design, name, timestep)
             except RlvError as exc:
                 rows.append({"design": index, "condition": name, "status": "failed", "error": str(exc)})
-        rows.extend(_roll_chunk(ready, cfg, timestep, threads))
+                continue
+            by_steps.setdefault(steps, []).append((index, flight, state))
+        for steps, items in by_steps.items():
+            rows.extend(_roll_batch(items, steps, timestep, threads))
         if progress is not None:
             progress(min(start + ROLLOUT_CHUNK, len(cases)), len(cases))
     rows.sort(key=lambda row: (row["design"], list(conditions).index(row["condition"])))
     return rows
 
 
-def _roll_chunk(ready: list, cfg: Config, timestep: float, threads: int) -> list[dict]:
-    if not ready:
-        return []
-    # one rollout per duration (a batch shares its number of steps)
+def _roll_batch(items: list, steps: int, timestep: float, threads: int) -> list[dict]:
+    flights = [flight for _, flight, _ in items]
+    wall_start = time.perf_counter()
+    _fly(flights, np.stack([state for _, _, state in items]), steps, min(steps * EXTENSION_FACTOR, MAX_STEPS),
+         timestep, threads)
+    wall = (time.perf_counter() - wall_start) / len(items)
     rows = []
-    by_steps: dict[int, list] = {}
-    for item in ready:
-        steps = int(round(item[4].condition(item[1]).duration / timestep))
-        by_steps.setdefault(steps, []).append(item)
-    for steps, items in by_steps.items():
-        wall_start = time.perf_counter()
-        states, sensors = run_rollout([item[2].model for item in items], np.stack([item[3] for item in items]),
-                                      steps, threads=min(threads, len(items)))
-        wall = (time.perf_counter() - wall_start) / len(items)
-        for k, (index, name, nvh, _, case) in enumerate(items):
-            try:
-                result = landing_result(nvh, case, name, states[k], sensors[k], timestep, record=False, wall_time=wall)
-            except RlvError as exc:
-                rows.append({"design": index, "condition": name, "status": "failed", "error": str(exc)})
-                continue
-            rows.append({"design": index, "status": "ok", "error": None, "notes": list(result.notes),
-                         **result.to_dict()})
+    for (index, _, _), flight in zip(items, flights):
+        try:
+            result = landing_result(flight.nvh, flight.cfg, flight.condition, np.concatenate(flight.states),
+                                    np.concatenate(flight.sensors), timestep, False, wall, flight.verdict)
+        except RlvError as exc:
+            rows.append({"design": index, "condition": flight.condition, "status": "failed", "error": str(exc)})
+            continue
+        rows.append({"design": index, "status": "ok", "error": None, "notes": list(result.notes),
+                     **result.to_dict()})
     return rows
 
 

@@ -284,8 +284,11 @@ def test_native_simulation_installs_no_callbacks(native_cfg, monkeypatch):
     installed = []
     monkeypatch.setattr(mujoco, "set_mjcb_control", lambda f: installed.append(f))
     monkeypatch.setattr(mujoco, "set_mjcb_act_bias", lambda f: installed.append(f))
-    result = simulate(native_cfg, "cond1", duration=0.05)
+    result = simulate(native_cfg, "cond1", duration=0.05, extend=False)
     assert installed == [] and result.trajectory.time.shape == (251,)
+    # not settled after 50 ms: extended like the callback path, by EXTENSION_CHUNK steps at a time
+    extended = simulate(native_cfg, "cond1", duration=0.05, record=False)
+    assert extended.sim_time > 0.05 and extended.outcome in ("settled", "unsettled")
 
 
 def test_rollout_batch_matches_single_landings(native_cfg):
