@@ -637,6 +637,8 @@ def optimize(
     seed: Annotated[int, typer.Option(help="Seed of the system-level GA and the subjects' ASA")] = 1,
     evals: Annotated[Optional[int], typer.Option(help="System evaluations (default 3000)", hidden=True)] = None,
     workers: WorkersOpt = None,
+    robust: Annotated[bool, typer.Option("--robust", help="Then designs meeting failure_probability_max across "
+                                         "[dispersion], accepted by a real-landing Monte Carlo")] = False,
     json_: JsonOpt = None,
 ) -> None:
     """Collaborative optimisation on DIR's surrogates, verified by real landings, vs the baseline."""
@@ -661,7 +663,43 @@ def optimize(
         console.print(f"note: {note}")
     _optimum_tables(console, study)
     console.print("figures: " + ", ".join(study.figures.values()))
-    _write_json(json_, study.to_dict())
+    payload = study.to_dict()
+    if robust:
+        from .robust_design import ROBUST_FULL, ROBUST_QUICK, robust_design
+
+        stage = replace(ROBUST_QUICK if settings.quick else ROBUST_FULL, algorithm=algorithm)
+        result = robust_design(doe_dir, settings=settings, robust=stage, workers=_workers(workers),
+                               log=lambda message: console.print(message, markup=False, highlight=False),
+                               start=study)
+        _robust_table(console, result)
+        payload["robust"] = result.to_dict()
+    _write_json(json_, payload)
+
+
+def _robust_table(console: Console, result) -> None:
+    """The robust stage's three designs side by side, and its verdict."""
+    from .robust_design import comparison_rows
+
+    table = Table(title=f"Across the touchdown dispersion (target P(fail) <= {100 * result.target:g} %)",
+                  title_justify="left")
+    for column in ("design", "failures / landings", "P(fail) 95 % CI", "one-sided bound", "a_max cond1",
+                   "L_max", "e", "s_max cond2"):
+        table.add_column(column, justify="right")
+    for row in comparison_rows(result):
+        def change(key, scale=1.0, digits=4):
+            text = f"{scale * row[key]:.{digits}g}" if row[key] is not None else "-"
+            return text if row["label"] == "baseline" or row[f"{key}_change"] is None else \
+                f"{text} ({row[f'{key}_change']:+.1f} %)"
+        table.add_row(escape(row["label"]), f"{row['failures']} / {row['samples']}",
+                      f"{100 * row['p_fail_low']:.2f}-{100 * row['p_fail_high']:.2f} %",
+                      f"{100 * row['p_fail_upper']:.3f} %", change("a_max"), change("L_max"), change("e"),
+                      "-" if row["s_max_cond2"] is None else f"{1e3 * row['s_max_cond2']:.1f} mm")
+    console.print(table)
+    if result.robust is None:
+        console.print("[bold red]no round's design met the target on a fresh Monte Carlo[/]")
+    else:
+        console.print(f"robust optimum: round {result.chosen_round}, accepted by "
+                      f"{result.robust.montecarlo['samples']} fresh landings")
 
 
 @command(output_dirs=("out_dir",))
@@ -673,14 +711,17 @@ def reproduce(
     samples: Annotated[Optional[int], typer.Option(help="DOE samples (default 2000, quick 80)", hidden=True)] = None,
     validate: Annotated[Optional[int], typer.Option(help="Validation designs (default 50, quick 10)", hidden=True)] = None,
     evals: Annotated[Optional[int], typer.Option(help="CO system evaluations per algorithm", hidden=True)] = None,
+    robust: Annotated[bool, typer.Option("--robust/--no-robust", help="Also the robust stage across [dispersion] "
+                                         "(SORA rounds, real-landing Monte Carlos)")] = True,
     set_: SetOpt = None,
     json_: JsonOpt = None,
 ) -> None:
-    """The paper end to end: baseline, DOE, surrogates, CO (AMGA, NSGA-II), checks, DIR/report.md."""
+    """The paper end to end: baseline, DOE, surrogates, CO (AMGA, NSGA-II), checks, robust design, DIR/report.md."""
     from dataclasses import replace
 
     from .reproduce import FULL, QUICK
     from .reproduce import reproduce as run
+    from .robust_design import ROBUST_FULL, ROBUST_QUICK
 
     cfg = _load(config, set_)
     settings = QUICK if quick else FULL
@@ -698,10 +739,14 @@ def reproduce(
     with _progress_bar("samples", console) as update:
         summary = run(cfg, out_dir, settings=settings, workers=_workers(workers),
                       log=lambda message: console.print(message), doe_progress=update,
-                      fit_progress=update)
+                      fit_progress=update,
+                      robust=(ROBUST_QUICK if quick else ROBUST_FULL) if robust else None)
     for algorithm, study in summary.studies.items():
         console.rule(f"CO {algorithm.upper()}")
         _optimum_tables(console, study)
+    if summary.robust is not None:
+        console.rule("robust design")
+        _robust_table(console, summary.robust)
     console.print("IGD vs the all-at-once front: " + ", ".join(
         f"{k} {v:.4g}" if v is not None and v == v else f"{k} -" for k, v in summary.igd.items()))
     if summary.reused:
@@ -793,7 +838,7 @@ def montecarlo(
         write_worst_conditions(result, worst_path)
         console.print(f"worst landings written to {worst_path} as conditions tables", highlight=False)
     if plot is not None:
-        from .robust.figures import plot_montecarlo
+        from .report import plot_montecarlo
 
         plot_montecarlo(result, cfg.requirements, plot)
         console.print(f"figure written to {plot}")

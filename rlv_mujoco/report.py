@@ -11,6 +11,7 @@ they hand their results here.
     plot_main_effects            DOE sensitivity by levels (Fig. 8)
     plot_predicted_vs_actual     surrogates on fresh designs (Fig. 9)
     plot_pareto_fronts, plot_subject_histories, plot_changes   CO (Figs. 15, 14, 17)
+    plot_montecarlo              one design's Monte Carlo over the touchdown dispersion
     study_figures, write_report  the figures and DIR/report.md of a study
 """
 
@@ -37,6 +38,7 @@ if TYPE_CHECKING:  # types only: drawing a figure needs neither MuJoCo nor the o
     from .conditions import SweepResult, TippingBoundary
     from .droptest import DropTestResult
     from .landing import LandingResult
+    from .robust.montecarlo import MonteCarloResult
     from .study import AllAtOnce, Optimum, OptimizeStudy, ReproduceSummary, StudyDir, Verification
 
 LEG_COLORS = ("#e41a1c", "#377eb8", "#4daf4a", "#984ea3", "#ff7f00", "#a65628")
@@ -473,6 +475,166 @@ def plot_main_effects(table: Sequence[Mapping[str, Any]], path, levels_axis: str
     return _save(fig, path)
 
 
+# --- the Monte Carlo of one design (docs/robust.md) --------------------------------------------------
+# Top row: the rank correlation of every condition dimension with every requirement's margin (the
+# measure that picks the dimensions shown); the landings over the two and the next two most
+# influential dimensions for the requirement that fails most, failures marked by mode; the failure
+# rate along the most influential dimension with its Clopper-Pearson intervals. Bottom row: the
+# distribution of s_max, c_min, a_max and the peak tilt, with the requirement's limit.
+
+_MODE_STYLE = {"stroke": ("tab:red", "o"), "clearance": ("tab:purple", "s"),
+               "acceleration": ("tab:orange", "^"), "tipover": ("black", "x"), "untrusted": ("tab:brown", "D")}
+_MODE_OF_REQUIREMENT = {"stroke": "stroke", "clearance": "clearance", "acceleration": "acceleration",
+                        "tilt": "tipover"}
+_SCALE = {"s_max": (1e3, "s_max, mm"), "c_min": (1e3, "c_min, mm"), "a_max": (1.0, "a_max, m/s^2"),
+          "tilt_max_deg": (1.0, "peak tilt, deg")}
+
+
+def driving_requirement(result: "MonteCarloResult", requirements) -> str:
+    """The requirement whose failures are most frequent; with none failing, the one with the
+    least margin relative to its limit."""
+    from .robust.verdict import REQUIREMENTS
+
+    counts = {name: result.modes[_MODE_OF_REQUIREMENT[name]] for name in REQUIREMENTS}
+    if max(counts.values()) > 0:
+        return max(counts, key=counts.get)
+    relative = {name: run["margin"] / abs(run["limit"]) if run["limit"] else run["margin"]
+                for name, run in result.worst_runs.items()}
+    return min(relative, key=relative.get) if relative else "stroke"
+
+
+def ranked_dimensions(result: "MonteCarloResult", requirement: str) -> list[str]:
+    """Condition dimensions by |rank correlation| with the requirement's margin, largest first."""
+    from .config import CONDITION_DIMENSIONS
+
+    rho = result.influence.get(requirement, {})
+    varied = [d for d in CONDITION_DIMENSIONS if rho.get(d) is not None]
+    return sorted(varied, key=lambda d: -abs(rho[d]))
+
+
+def _label(dim: str) -> str:
+    from .robust.montecarlo import HEADING_DIMENSIONS
+
+    return f"{dim} from nearest leg" if dim in HEADING_DIMENSIONS else dim
+
+
+def _scatter(ax, records, modes: Sequence[tuple[str, ...]], x_dim: str, y_dim: str) -> None:
+    from .robust.montecarlo import feature
+
+    ok = [r for r, m in zip(records, modes) if not m]
+    ax.scatter(feature(ok, x_dim), feature(ok, y_dim), s=5, color="0.7", label=f"meets ({len(ok)})")
+    for mode, (color, marker) in _MODE_STYLE.items():
+        hit = [r for r, m in zip(records, modes) if mode in m]
+        if hit:
+            ax.scatter(feature(hit, x_dim), feature(hit, y_dim), s=18, color=color, marker=marker,
+                       label=f"{mode} ({len(hit)})")
+    ax.set_xlabel(_label(x_dim))
+    ax.set_ylabel(_label(y_dim))
+    ax.legend(fontsize=7, loc="best")
+
+
+def _failure_rate(ax, records, modes, dim: str, bins: int = 8) -> None:
+    from .robust.montecarlo import feature
+    from .robust.stats import clopper_pearson
+
+    x = feature(records, dim)
+    failed = np.array([bool(m) for m in modes])
+    edges = np.linspace(x.min(), x.max(), bins + 1)
+    index = np.clip(np.digitize(x, edges) - 1, 0, bins - 1)
+    centres, rate, low, high = [], [], [], []
+    for b in range(bins):
+        n, k = int(np.sum(index == b)), int(np.sum(failed[index == b]))
+        if n:
+            lo, hi = clopper_pearson(k, n)
+            centres.append(0.5 * (edges[b] + edges[b + 1]))
+            rate.append(k / n)
+            low.append(k / n - lo)
+            high.append(hi - k / n)
+    ax.errorbar(centres, 100 * np.array(rate), yerr=100 * np.array([low, high]), fmt="o-", capsize=3)
+    ax.set_xlabel(_label(dim))
+    ax.set_ylabel("landings failing, % (95 % CI)")
+    ax.set_ylim(bottom=0)
+
+
+def plot_montecarlo(result: "MonteCarloResult", requirements, path: str | Path,
+                    title: str | None = None) -> Path:
+    """Write the Monte Carlo figure (module docstring) of ``result`` (with its records)."""
+    from .config import CONDITION_DIMENSIONS
+    from .robust.verdict import REQUIREMENTS, failure_modes
+
+    records = result.records
+    if not records:
+        raise ValueError("plot_montecarlo: the result holds no landings")
+    modes = [failure_modes(r, requirements) for r in records]
+    driver = driving_requirement(result, requirements)
+    ranked = ranked_dimensions(result, driver) or list(CONDITION_DIMENSIONS[:4])
+    ranked += [d for d in CONDITION_DIMENSIONS if d not in ranked]
+    fig = Figure(figsize=(18, 8.5), layout="constrained")
+    axes = fig.subplots(2, 4)
+
+    ax = axes[0, 0]
+    width = 0.8 / len(REQUIREMENTS)
+    y = np.arange(len(CONDITION_DIMENSIONS))
+    for i, name in enumerate(REQUIREMENTS):
+        rho = [result.influence[name].get(d) or 0.0 for d in CONDITION_DIMENSIONS]
+        ax.barh(y + (i - 1.5) * width, rho, height=width, label=f"{name} margin")
+    ax.set_yticks(y, [_label(d) for d in CONDITION_DIMENSIONS], fontsize=7)
+    ax.invert_yaxis()
+    ax.axvline(0.0, color="black", lw=0.8)
+    ax.set_xlabel("Spearman rank correlation with the margin")
+    ax.legend(fontsize=7)
+    _scatter(axes[0, 1], records, modes, ranked[0], ranked[1])
+    _scatter(axes[0, 2], records, modes, ranked[2], ranked[3])
+    _failure_rate(axes[0, 3], records, modes, ranked[0])
+    axes[0, 1].set_title(f"most influential on the {driver} margin", fontsize=9)
+
+    trusted = [r for r, m in zip(records, modes) if "untrusted" not in m]
+    for ax, requirement in zip(axes[1], REQUIREMENTS.values()):
+        scale, label = _SCALE[requirement.response]
+        values = scale * np.array([float(r[requirement.response]) for r in trusted])
+        limit = scale * requirement.limit_value(requirements)
+        broken = int(np.sum(values > limit if requirement.larger_is_worse else values < limit))
+        ax.hist(values, bins=40, color="tab:blue", alpha=0.8)
+        ax.axvline(limit, color="tab:red", ls="--", label=f"limit {limit:g}")
+        ax.set_xlabel(label)
+        ax.set_ylabel("landings")
+        ax.set_title(f"{broken} of {len(values)} beyond the limit", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle(title or (
+        f"Monte Carlo: {result.failures} of {result.samples} landings fail, P(fail) = "
+        f"{100 * result.p_fail:.2f} % (95 % CI {100 * result.p_fail_low:.2f}-{100 * result.p_fail_high:.2f} %), "
+        f"target {100 * result.target:g} %"))
+    fig.set_dpi(110)
+    return _save(fig, Path(path))
+
+
+def plot_robust_rounds(rounds: Sequence[Mapping[str, Any]], path, *, baseline: float, start: float,
+                       accepted: int | None = None) -> Path:
+    """The robust stage's rounds: each round's design, a_max in cond1 against the reliability
+    index it was designed for, marked by its calibration Monte Carlo's verdict; the baseline's and
+    the two-condition optimum's a_max for scale. ``rounds``: dicts with round, beta, a_max
+    (None: no design) and verdict."""
+    fig = Figure(figsize=(6.4, 4.2), layout="constrained")
+    ax = fig.subplots()
+    styles = {"meets": ("tab:green", "o", "meets the target"), "fails": ("tab:red", "x", "misses it"),
+              "undecided": ("tab:orange", "s", "undecided"), None: ("0.5", "v", "no design")}
+    shown = set()
+    for row in rounds:
+        color, marker, label = styles.get(row.get("verdict"), styles[None])
+        y = row["a_max"] if row.get("a_max") is not None else baseline
+        ax.scatter([row["beta"]], [y], color=color, marker=marker, s=60,
+                   label=None if label in shown else label, zorder=3)
+        shown.add(label)
+        ax.annotate(f"round {row['round']}" + (" (accepted)" if row["round"] == accepted else ""),
+                    (row["beta"], y), textcoords="offset points", xytext=(6, 4), fontsize=8)
+    ax.axhline(baseline, color="0.3", ls="--", lw=1, label=f"baseline {baseline:.2f}")
+    ax.axhline(start, color="tab:blue", ls=":", lw=1, label=f"two-condition optimum {start:.2f}")
+    ax.set_xlabel("reliability index beta of the round's most probable failure points")
+    ax.set_ylabel("a_max in cond1, real landing (m/s²)")
+    ax.legend(fontsize=8)
+    return _save(fig, Path(path))
+
+
 # --- the study's markdown report -------------------------------------------------------------
 
 
@@ -515,6 +677,8 @@ def write_report(out_dir, summary: "ReproduceSummary") -> Path:
     lines += _summary_lines(summary) + _surrogate_lines(summary) + _co_lines(summary)
     for study in summary.studies.values():
         lines += _verification_lines(study)
+    if summary.robust is not None:
+        lines += robust_lines(summary.robust)
     lines += _time_lines(summary)
     path = Path(out_dir) / REPORT
     path.write_text("\n".join(lines))
@@ -641,3 +805,92 @@ def _versus_paper(row: Mapping) -> str:
         return ""
     better = row["change_percent"] >= paper if paper > 0 else row["change_percent"] <= paper
     return "matches or beats" if better else "**short of it**"
+
+# --- the robust stage's section --------------------------------------------------------------------
+
+ROBUST_FIGURES = {"rounds": "robust_rounds.png", "baseline": "robust_mc_baseline.png",
+                  "start": "robust_mc_two_condition.png", "robust": "robust_mc_robust.png"}
+
+
+def _percent_text(row: Mapping, key: str) -> str:
+    value, change = row.get(key), row.get(f"{key}_change")
+    if value is None:
+        return "-"
+    return f"{_fmt(value)} ({change:+.2f} %)" if change is not None and row["label"] != "baseline" else _fmt(value)
+
+
+def _robust_table(rows: Sequence[Mapping]) -> str:
+    body = []
+    for row in rows:
+        modes = ", ".join(f"{k} {v}" for k, v in row["modes"].items()) or "none"
+        body.append([
+            row["label"], f"{row['failures']} / {row['samples']} (seed {row['seed']})",
+            f"{100 * row['p_fail']:.2f} % ({100 * row['p_fail_low']:.2f}-{100 * row['p_fail_high']:.2f} %)",
+            f"{100 * row['p_fail_upper']:.3f} %", "yes" if row["meets_target"] else "**no**", modes,
+            _percent_text(row, "a_max"), _percent_text({**row, "f_max": None if row["f_max"] is None else row["f_max"] / 1e3}, "f_max"),
+            _percent_text(row, "L_max"), _percent_text(row, "e"),
+            f"{_fmt(1e3 * row['s_max_cond1'])} / {_fmt(1e3 * row['s_max_cond2'])}" if row["s_max_cond1"] else "-",
+            _fmt(row["c_min_cond2"]), _fmt(None if row["worst_stroke"] is None else 1e3 * row["worst_stroke"])])
+    return markdown_table(["design", "failures / landings", "P(fail) (95 % CI)", "one-sided 95 % bound",
+                           "meets", "modes", "a_max cond1 (m/s²)", "f_max cond1 (kN)", "L_max (m)", "e (m)",
+                           "s_max cond1 / cond2 (mm)", "c_min cond2 (m)", "worst stroke in the MC (mm)"], body)
+
+
+def robust_lines(result) -> list[str]:
+    """The report's robust-design section (docs/robust.md): the three designs side by side, the
+    cost of robustness against the paper's four improvements, the rounds and the acceptance."""
+    from .robust_design import comparison_rows
+    from .reproduce import PAPER_CHANGES
+
+    rows = comparison_rows(result)
+    lines = ["## Robust design across the touchdown dispersion", "",
+             f"Target: P(fail) <= {100 * result.target:g} % ([requirements] failure_probability_max), met "
+             "when the one-sided 95 % Clopper-Pearson bound of real landings drawn from [dispersion] is at "
+             f"or below it. SORA rounds from the two-condition optimum, the first at beta = {result.beta0:.3f} "
+             "(docs/robust.md).", "", _robust_table(rows), ""]
+    if result.robust is None:
+        lines += ["**No round's design met the target on a fresh Monte Carlo**: no robust optimum.", ""]
+    else:
+        robust, start = rows[-1], rows[1]
+        costs = ", ".join(f"{key} {robust[f'{key}_change']:+.2f} % (two-condition {start[f'{key}_change']:+.2f} %, "
+                          f"paper {paper:+.2f} %)" for key, paper in PAPER_CHANGES.items())
+        lines += [f"Against the baseline, the robust optimum (round {result.chosen_round}): {costs}.", ""]
+    lines += ["Rounds (each: the most probable failure points of the previous design on the beta-ball "
+              "became conditions with their own DOE and surrogates, one more CO subject each):", "",
+              markdown_table(["round", "beta", "conditions", "a_max cond1 of its design", "calibration MC",
+                              "verdict"], [_round_row(r) for r in result.rounds]), "",
+              f"![rounds]({ROBUST_FIGURES['rounds']})", ""]
+    for attempt in result.acceptance:
+        mc = attempt.montecarlo
+        lines.append(f"- acceptance of {attempt.label}: {mc['failures']} failures in {mc['samples']} fresh landings "
+                     f"(seed {mc['seed']}), one-sided 95 % bound {100 * mc['p_fail_upper']:.3f} %: "
+                     f"{'accepted' if mc['meets_target'] else 'rejected'}")
+    lines += ["", "Where each design fails across the dispersion (rank correlations, failures over the most "
+              "influential dimensions, each response against its limit):", ""]
+    lines += [f"![{name}]({ROBUST_FIGURES[name]})" for name in ("baseline", "start", "robust")
+              if name != "robust" or result.robust is not None]
+    return lines + [""]
+
+
+def _round_row(rnd) -> list[str]:
+    mc = rnd.montecarlo
+    conditions = "; ".join(f"{name}: v {t['v_vertical']:.2f} m/s, drift {t['v_horizontal']:.2f}, pitch "
+                           f"{t['pitch_deg']:.2f} deg, friction x{t['friction_scale']:.2f}"
+                           for name, t in rnd.conditions.items())
+    return [str(rnd.round), f"{rnd.beta:.3f}", conditions, "-" if rnd.candidate is None else _fmt(rnd.a_max),
+            "-" if mc is None else f"{mc['failures']} / {mc['samples']}, bound {100 * mc['p_fail_upper']:.3f} %",
+            "no design" if mc is None else mc["verdict"]]
+
+
+def robust_figures(directory, result, montecarlos: Mapping[str, Any]) -> dict[str, str]:
+    """The robust stage's figures in ``directory``: its rounds, and the Monte Carlo figure of each
+    design in ``montecarlos`` (label -> MonteCarloResult with its landings)."""
+    directory = Path(directory)
+    rows = [{"round": r.round, "beta": r.beta, "a_max": None if r.candidate is None else r.a_max,
+             "verdict": None if r.montecarlo is None else r.montecarlo["verdict"]} for r in result.rounds]
+    out = {"rounds": str(plot_robust_rounds(
+        rows, directory / ROBUST_FIGURES["rounds"], baseline=result.baseline.landings["cond1"]["a_max"],
+        start=result.start.landings["cond1"]["a_max"], accepted=result.chosen_round))}
+    for name, (mc, requirements, title) in montecarlos.items():
+        out[name] = str(plot_montecarlo(mc, requirements, directory / ROBUST_FIGURES[name], title=title))
+    return out

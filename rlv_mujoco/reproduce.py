@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import platform
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -62,8 +62,13 @@ def _simulator_name(simulator: Callable | None) -> str:
 def constraint_margins(study: StudyDir) -> dict[str, float]:
     """Back-off of each constraint for the design to simulate: MARGIN_RMSE x the surrogate's
     RMSE on the fresh validation designs (its CV RMSE without them); alpha ALPHA_MARGIN_DEG."""
+    return fit_margins(study.fit_summary().get("responses") or {})
+
+
+def fit_margins(rows: Mapping[str, Mapping]) -> dict[str, float]:
+    """:func:`constraint_margins` from fit.json rows (response -> scores)."""
     margins = {"alpha_deg": ALPHA_MARGIN_DEG, "margin": 1e-4}
-    for name, row in (study.fit_summary().get("responses") or {}).items():
+    for name, row in rows.items():
         rmse = row.get("test_rmse") if row.get("test_rmse") is not None else row.get("cv_rmse")
         if rmse is not None and math.isfinite(rmse):
             margins[name] = MARGIN_RMSE * float(rmse)
@@ -320,9 +325,11 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
               workers: int | None = None, seed: int = 0, co_seed: int = 1,
               simulator: Callable | None = None, log: Callable[[str], None] | None = None,
               doe_progress: Callable[[int, int], None] | None = None,
-              fit_progress: Callable[[int, int], None] | None = None) -> ReproduceSummary:
+              fit_progress: Callable[[int, int], None] | None = None,
+              robust=None) -> ReproduceSummary:
     """The whole study into ``out_dir`` (module docstring); returns the summary also written to
-    DIR/reproduce.json, and writes DIR/report.md."""
+    DIR/reproduce.json, and writes DIR/report.md. ``robust``: the robust stage's settings
+    (:class:`rlv_mujoco.robust_design.RobustSettings`; None: no robust stage)."""
     from .doe import run_doe
     from .optim.landing_problem import front_igd
     from .report import write_report
@@ -372,6 +379,14 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
             study.path, algorithm, seed=co_seed, settings=settings, simulator=simulator, reused=reused,
             optimum=optima[algorithm], baseline=baseline))
 
+    robust_result = None
+    if robust is not None:
+        from .robust_design import robust_design
+
+        say("robust design across the touchdown dispersion (SORA rounds, real-landing Monte Carlos)")
+        robust_result = timed("robust", lambda: robust_design(
+            study.path, settings=settings, robust=robust, workers=workers, log=say,
+            start=studies[robust.algorithm], reused=reused))
     igd = {algorithm: front_igd(studies[algorithm].optimum.F, aao.F) for algorithm in ALGORITHMS}
     igd["amga_vs_nsga2"] = front_igd(studies["amga"].optimum.F, studies["nsga2"].optimum.F)
     timings["total"] = time.perf_counter() - started
@@ -381,9 +396,9 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
         doe=DoeSummary(**{k: doe[k] for k in ("samples", "evaluated", "resumed", "counts", "wall_time")}),
         fit=fit, all_at_once={"n": len(aao.F), "wall_time": aao.wall_time}, igd=igd, studies=studies,
         reused=sorted(set(reused)), timings=timings,
-        computed_times=_computed_times(baseline, state, optima, studies, aao),
+        computed_times=_computed_times(baseline, state, optima, studies, aao, robust_result),
         machine={"machine": platform.machine(), "python": platform.python_version()},
-        date=time.strftime("%Y-%m-%d %H:%M:%S %Z"))
+        date=time.strftime("%Y-%m-%d %H:%M:%S %Z"), robust=robust_result)
     summary.report = str(write_report(study.path, summary))
     write_json(study.file(REPRODUCE), summary.to_dict())
     return summary
@@ -394,7 +409,8 @@ def _read_state(study: StudyDir) -> dict:
     return state if isinstance(state, dict) else {}
 
 
-def _computed_times(baseline: Baseline, state: dict, optima: dict, studies: dict, aao: AllAtOnce) -> dict:
+def _computed_times(baseline: Baseline, state: dict, optima: dict, studies: dict, aao: AllAtOnce,
+                    robust=None) -> dict:
     """When each step was computed (this run or an earlier one): its own wall time."""
     computed = {"baseline": baseline.step_wall_time, "doe": state.get("doe_wall_time"),
                 "fit": state.get("fit_wall_time")}
@@ -402,4 +418,6 @@ def _computed_times(baseline: Baseline, state: dict, optima: dict, studies: dict
         computed[f"co_{algorithm}"] = optima[algorithm].step_wall_time
         computed[f"verify_{algorithm}"] = studies[algorithm].verification.step_wall_time
     computed["all_at_once"] = aao.step_wall_time
+    if robust is not None:
+        computed["robust"] = robust.step_wall_time
     return computed

@@ -427,20 +427,25 @@ class ReproduceSummary:
     machine: dict[str, str]
     date: str
     report: str = ""
+    robust: Any = None  # the robust stage (rlv_mujoco.robust_design.RobustStudy), if it ran
 
     def to_dict(self) -> dict:
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out.update(settings=self.settings.to_dict(), baseline=self.baseline.to_dict(),
                    doe=dataclasses.asdict(self.doe), fit=dataclasses.asdict(self.fit),
-                   studies={k: v.to_dict() for k, v in self.studies.items()})
+                   studies={k: v.to_dict() for k, v in self.studies.items()},
+                   robust=None if self.robust is None else self.robust.to_dict())
         return jsonable(out)
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "ReproduceSummary":
+        from .robust_design import RobustStudy  # a layer above this one: imported when needed
+
         values = {f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data}
         values.update(settings=Settings(**data["settings"]), baseline=Baseline.from_dict(data["baseline"]),
                       doe=DoeSummary(**data["doe"]), fit=FitSummary(**data["fit"]),
-                      studies={k: OptimizeStudy.from_dict(v) for k, v in data["studies"].items()})
+                      studies={k: OptimizeStudy.from_dict(v) for k, v in data["studies"].items()},
+                      robust=None if data.get("robust") is None else RobustStudy.from_dict(data["robust"]))
         return cls(**values)
 
 

@@ -16,7 +16,7 @@ from rlv_mujoco.reproduce import PAPER_CHANGES, comparison, optimize_dir
 from rlv_mujoco.study import Baseline, StudyDir
 
 runner = CliRunner()
-TINY = ["--quick", "--samples", "26", "--validate", "0", "--evals", "60", "-j", "1"]
+TINY = ["--quick", "--samples", "26", "--validate", "0", "--evals", "60", "-j", "1", "--no-robust"]
 
 
 @pytest.fixture(scope="module")

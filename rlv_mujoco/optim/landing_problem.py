@@ -63,9 +63,19 @@ CO_ROUNDING = "co"
 #: subject's constraints; limits and senses come from the response registry.
 CONDITION_REQUIREMENTS = {"cond1": ("a_max", "s_max", "stable"),
                           "cond2": ("c_min", "s_max", "a_max", "stable")}
-#: Responses the landing problem needs from the surrogates (besides optional tilt models).
-REQUIRED_RESPONSES = tuple(f"{condition}.{name}" for condition, names in CONDITION_REQUIREMENTS.items()
-                           for name in names if response(name).surrogate)
+#: The requirements of a further landing condition (a robust design's most probable failure
+#: conditions): every landing requirement, as cond2 has them.
+ALL_LANDING_REQUIREMENTS = ("c_min", "s_max", "a_max", "stable")
+
+
+def required_responses(conditions: Mapping[str, Sequence[str]] = CONDITION_REQUIREMENTS) -> tuple[str, ...]:
+    """The surrogates a landing problem over ``conditions`` needs (besides optional tilt models)."""
+    return tuple(f"{condition}.{name}" for condition, names in conditions.items()
+                 for name in names if response(name).surrogate)
+
+
+#: Responses the paper's landing problem needs from the surrogates.
+REQUIRED_RESPONSES = required_responses()
 
 
 # --- the problem ------------------------------------------------------------------------------------
@@ -144,6 +154,7 @@ class LandingProblem:
     objective_names: list[str]
     predict: Callable
     notes: list[str] = field(default_factory=list)
+    conditions: dict[str, tuple[str, ...]] = field(default_factory=lambda: dict(CONDITION_REQUIREMENTS))
 
     def objectives(self, Z) -> np.ndarray:
         """The system objectives at each row of Z (physical), vectorised: (n, n_obj)."""
@@ -185,9 +196,14 @@ class _Objective:
 def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool] | None = None,
                           third_objective: bool = False, epsilon: float = 1e-4,
                           max_evals: int = 250, polish_evals: int = 60,
-                          cache_resolution: float = 1e-9, seed: int = 0, workers: int = 1) -> LandingProblem:
+                          cache_resolution: float = 1e-9, seed: int = 0, workers: int = 1,
+                          conditions: Mapping[str, Sequence[str]] | None = None) -> LandingProblem:
     """The landing CO of docs/method.md section 5 on ``surrogates`` (a SurrogateSet with
     ``cond1.a_max``, ``cond1.s_max``, ``cond2.a_max``, ``cond2.s_max``, ``cond2.c_min``).
+
+    ``conditions``: the dynamics subjects, condition -> the requirements checked in it (default
+    :data:`CONDITION_REQUIREMENTS`, the paper's cond1 and cond2); a robust design adds its most
+    probable failure conditions here, each one more subject (docs/robust.md).
 
     ``stable``: per condition, whether every DOE landing was stable; a condition that was not
     always stable needs a ``<cond>.tilt_max_deg`` surrogate, constrained to the tipping limit.
@@ -205,7 +221,8 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
                        f"{list(cfg.design_space)} of the config")
     available = set(getattr(surrogates, "response_names", None) or surrogates.predict(
         np.array([[np.mean(cfg.design_space[n]) for n in names]])).keys())
-    missing = [r for r in REQUIRED_RESPONSES if r not in available]
+    conditions = {c: tuple(names) for c, names in (conditions or CONDITION_REQUIREMENTS).items()}
+    missing = [r for r in required_responses(conditions) if r not in available]
     if missing:
         raise RlvError(f"surrogates: missing response(s) {', '.join(missing)}")
     bounds = np.array([cfg.design_space[n] for n in names], float)
@@ -231,7 +248,7 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
 
     def requirement_rows(condition: str) -> list[tuple[str, float, str]]:
         rows = []
-        for name in CONDITION_REQUIREMENTS[condition]:
+        for name in conditions[condition]:
             entry = response(name)
             if entry.sense == "true":  # a flag: learnt through the tilt, if at all
                 rows += stability_rows(condition)
@@ -246,13 +263,14 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
         subjects.append(Subject("kinematics", hard, [_Kinematics(cfg, [names[i] for i in hard])],
                                 **common))
     everything = list(range(len(names)))
-    for condition in CONDITION_REQUIREMENTS:
+    for condition in conditions:
         subjects.append(Subject(f"dynamics_{condition}", everything,
                                 [_SurrogateConstraints(predict, requirement_rows(condition))], **common))
 
     objective_names = ["a_max", "l_max"] + (["-c_min"] if third_objective else [])
     problem = LandingProblem(cfg=cfg, names=names, bounds=bounds, co=None,  # type: ignore[arg-type]
-                             objective_names=objective_names, predict=predict, notes=notes)
+                             objective_names=objective_names, predict=predict, notes=notes,
+                             conditions=conditions)
     objectives = [_Objective(problem, k) for k in range(len(objective_names))]
     problem.co = CollaborativeOptimization(subjects, objectives, bounds, epsilon=epsilon,
                                            cache_resolution=cache_resolution, seed=seed,
@@ -367,15 +385,17 @@ class Check:
     ok: bool
 
 
-def requirement_checks(cfg: Config, geometry: Mapping, landings: Mapping[str, Mapping]) -> dict[str, Check]:
+def requirement_checks(cfg: Config, geometry: Mapping, landings: Mapping[str, Mapping],
+                       conditions: Mapping[str, Sequence[str]] | None = None) -> dict[str, Check]:
     """Every requirement of docs/method.md section 5 on real results: name -> :class:`Check`.
 
     ``geometry``: the kinematics result (dict with alpha_deg, margin, valid); ``landings``:
-    ``{"cond1": {...}, "cond2": {...}}`` landing results (a_max, s_max, c_min, stable).
+    ``{"cond1": {...}, "cond2": {...}}`` landing results (a_max, s_max, c_min, stable);
+    ``conditions``: condition -> its requirements (default :data:`CONDITION_REQUIREMENTS`).
     """
     req = cfg.requirements
     checks = {r.name: Check(**check(r.name, geometry[r.name], req)) for r in KINEMATIC_RESPONSES}
-    for condition, names in CONDITION_REQUIREMENTS.items():
+    for condition, names in (conditions or CONDITION_REQUIREMENTS).items():
         for name in names:
             checks[f"{condition}.{name}"] = Check(**check(name, landings[condition][name], req))
     return checks
@@ -452,12 +472,15 @@ def evaluate_design(cfg: Config, design: Mapping[str, float], simulator: Callabl
 
 
 def verify_candidates(cfg: Config, names: Sequence[str], Z, F, *, simulator: Callable | None = None,
-                      max_candidates: int = 8, repair: Callable | None = None) -> CandidateSearch:
+                      max_candidates: int = 8, repair: Callable | None = None,
+                      conditions: Mapping[str, Sequence[str]] | None = None) -> CandidateSearch:
     """Simulate Pareto points for real, nearest the ideal point first, until one meets every
     requirement (docs/method.md section 8). ``simulator(cfg, condition) -> dict`` with a_max,
     f_max, s_max, c_min, stable (default: the MuJoCo landing). ``repair(z) -> (design, ok)``
     (e.g. :func:`nearest_consistent`) turns a CO target into the design that is simulated;
-    the record keeps both (``target``, ``design``)."""
+    the record keeps both (``target``, ``design``). ``conditions``: condition -> requirements
+    landed and checked (default :data:`CONDITION_REQUIREMENTS`)."""
+    conditions = dict(conditions or CONDITION_REQUIREMENTS)
     Z = np.atleast_2d(np.asarray(Z, float))
     if Z.shape[0] == 0:
         raise RlvError("verification: the Pareto set is empty (no feasible design found)")
@@ -466,9 +489,9 @@ def verify_candidates(cfg: Config, names: Sequence[str], Z, F, *, simulator: Cal
         design, repaired = Z[index], None
         if repair is not None:
             design, repaired = repair(Z[index])
-        record = evaluate_design(cfg, dict(zip(names, design)), simulator)
+        record = evaluate_design(cfg, dict(zip(names, design)), simulator, tuple(conditions))
         if record["geometry"]["valid"]:
-            checks = requirement_checks(cfg, record["geometry"], record["landings"])
+            checks = requirement_checks(cfg, record["geometry"], record["landings"], conditions)
         else:
             checks = {"valid": Check(value=False, limit=True, ok=False)}
         failed = [k for k, c in checks.items() if not c.ok]

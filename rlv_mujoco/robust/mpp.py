@@ -167,13 +167,15 @@ def most_probable_point(cfg: Config, requirement: str, beta: float, starts: Sequ
     screened = searcher.violations(np.vstack(candidates))
     order = np.argsort(-np.nan_to_num(screened, nan=UNTRUSTED_VIOLATION), kind="stable")
     starts = [candidates[i] for i in order[:max(1, int(local_starts))]]
+    scale = max(abs(REQUIREMENTS[requirement].limit_value(cfg.requirements)), 1e-12)
     sphere = {"type": "ineq", "fun": lambda u: beta * beta - float(u @ u), "jac": lambda u: -2.0 * u}
     best_u, best, history = None, -np.inf, []
     for u0 in starts:
         u0 = np.asarray(u0, float)
-        result = minimize(lambda u: -searcher.value_and_gradient(u)[0], u0,
-                          jac=lambda u: -searcher.value_and_gradient(u)[1], method="SLSQP",
-                          constraints=[sphere], options={"maxiter": int(maxiter), "ftol": 1e-6})
+        # relative to the limit, so that ftol means the same for a stroke and an acceleration
+        result = minimize(lambda u: -searcher.value_and_gradient(u)[0] / scale, u0,
+                          jac=lambda u: -searcher.value_and_gradient(u)[1] / scale, method="SLSQP",
+                          constraints=[sphere], options={"maxiter": int(maxiter), "ftol": 1e-7})
         candidates = [u0, result.x] if float(result.x @ result.x) <= beta * beta * (1 + 1e-6) else [u0]
         for u in candidates:
             violation = searcher.violations(u[None, :])[0]
