@@ -669,7 +669,7 @@ def optimize(
 
         stage = replace(ROBUST_QUICK if settings.quick else ROBUST_FULL, algorithm=algorithm)
         result = robust_design(doe_dir, settings=settings, robust=stage, workers=_workers(workers),
-                               log=lambda message: console.print(message, markup=False, highlight=False),
+                               log=lambda message: console.print(message, highlight=False),
                                start=study)
         _robust_table(console, result)
         payload["robust"] = result.to_dict()
@@ -690,13 +690,13 @@ def _robust_table(console: Console, result) -> None:
             text = f"{scale * row[key]:.{digits}g}" if row[key] is not None else "-"
             return text if row["label"] == "baseline" or row[f"{key}_change"] is None else \
                 f"{text} ({row[f'{key}_change']:+.1f} %)"
-        table.add_row(escape(row["label"]), f"{row['failures']} / {row['samples']}",
+        table.add_row(row["label"], f"{row['failures']} / {row['samples']}",
                       f"{100 * row['p_fail_low']:.2f}-{100 * row['p_fail_high']:.2f} %",
                       f"{100 * row['p_fail_upper']:.3f} %", change("a_max"), change("L_max"), change("e"),
                       "-" if row["s_max_cond2"] is None else f"{1e3 * row['s_max_cond2']:.1f} mm")
     console.print(table)
     if result.robust is None:
-        console.print("[bold red]no round's design met the target on a fresh Monte Carlo[/]")
+        console.print(Text("no round's design met the target on a fresh Monte Carlo", style="bold red"))
     else:
         console.print(f"robust optimum: round {result.chosen_round}, accepted by "
                       f"{result.robust.montecarlo['samples']} fresh landings")
