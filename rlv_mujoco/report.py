@@ -611,7 +611,7 @@ def plot_montecarlo(result: "MonteCarloResult", requirements, path: str | Path,
 def plot_robust_rounds(rounds: Sequence[Mapping[str, Any]], path, *, baseline: float, start: float,
                        accepted: int | None = None) -> Path:
     """The robust stage's rounds: each round's design, a_max in cond1 against the reliability
-    index it was designed for, marked by its calibration Monte Carlo's verdict; the baseline's and
+    index it was designed for, marked by its Monte Carlos' verdict; the baseline's and
     the two-condition optimum's a_max for scale. ``rounds``: dicts with round, beta, a_max
     (None: no design) and verdict."""
     fig = Figure(figsize=(6.4, 4.2), layout="constrained")
@@ -846,8 +846,8 @@ def robust_lines(result) -> list[str]:
     lines = ["## Robust design across the touchdown dispersion", "",
              f"Target: P(fail) <= {100 * result.target:g} % ([requirements] failure_probability_max), met "
              "when the one-sided 95 % Clopper-Pearson bound of real landings drawn from [dispersion] is at "
-             f"or below it. SORA rounds from the two-condition optimum, the first at beta = {result.beta0:.3f} "
-             "(docs/robust.md).", "", _robust_table(rows), ""]
+             f"or below it. SORA rounds from the two-condition optimum at beta = {result.beta0:.3f} "
+             "(docs/robust.md); a design is accepted only by fresh landings.", "", _robust_table(rows), ""]
     if result.robust is None:
         lines += ["**No round's design met the target on a fresh Monte Carlo**: no robust optimum.", ""]
     else:
@@ -855,16 +855,12 @@ def robust_lines(result) -> list[str]:
         costs = ", ".join(f"{key} {robust[f'{key}_change']:+.2f} % (two-condition {start[f'{key}_change']:+.2f} %, "
                           f"paper {paper:+.2f} %)" for key, paper in PAPER_CHANGES.items())
         lines += [f"Against the baseline, the robust optimum (round {result.chosen_round}): {costs}.", ""]
-    lines += ["Rounds (each: the most probable failure points of the previous design on the beta-ball "
-              "became conditions with their own DOE and surrogates, one more CO subject each):", "",
-              markdown_table(["round", "beta", "conditions", "a_max cond1 of its design", "calibration MC",
-                              "verdict"], [_round_row(r) for r in result.rounds]), "",
+    lines += ["Rounds (each: the most probable failure points of the current design on the beta-ball that "
+              "break a requirement became conditions with their own DOE and surrogates, one more CO subject "
+              "each; the conditions add up):", "",
+              markdown_table(["round", "beta", "new conditions", "a_max cond1 of its design", "check MC",
+                              "fresh MC (acceptance)"], [_round_row(r) for r in result.rounds]), "",
               f"![rounds]({ROBUST_FIGURES['rounds']})", ""]
-    for attempt in result.acceptance:
-        mc = attempt.montecarlo
-        lines.append(f"- acceptance of {attempt.label}: {mc['failures']} failures in {mc['samples']} fresh landings "
-                     f"(seed {mc['seed']}), one-sided 95 % bound {100 * mc['p_fail_upper']:.3f} %: "
-                     f"{'accepted' if mc['meets_target'] else 'rejected'}")
     lines += ["", "Where each design fails across the dispersion (rank correlations, failures over the most "
               "influential dimensions, each response against its limit):", ""]
     lines += [f"![{name}]({ROBUST_FIGURES[name]})" for name in ("baseline", "start", "robust")
@@ -872,14 +868,19 @@ def robust_lines(result) -> list[str]:
     return lines + [""]
 
 
+def _mc_text(mc: Mapping | None) -> str:
+    if mc is None:
+        return "-"
+    return (f"{mc['failures']} / {mc['samples']} (seed {mc['seed']}), bound {100 * mc['p_fail_upper']:.3f} %: "
+            f"{'meets' if mc['meets_target'] else mc['verdict']}")
+
+
 def _round_row(rnd) -> list[str]:
-    mc = rnd.montecarlo
-    conditions = "; ".join(f"{name}: v {t['v_vertical']:.2f} m/s, drift {t['v_horizontal']:.2f}, pitch "
-                           f"{t['pitch_deg']:.2f} deg, friction x{t['friction_scale']:.2f}"
-                           for name, t in rnd.conditions.items())
+    conditions = "; ".join(f"{name}: v {t['v_vertical']:.2f} m/s, drift {t['v_horizontal']:.2f}, slope "
+                           f"{t['slope_deg']:.2f} deg, pitch {t['pitch_deg']:.2f} deg, friction "
+                           f"x{t['friction_scale']:.2f}" for name, t in rnd.conditions.items()) or "none"
     return [str(rnd.round), f"{rnd.beta:.3f}", conditions, "-" if rnd.candidate is None else _fmt(rnd.a_max),
-            "-" if mc is None else f"{mc['failures']} / {mc['samples']}, bound {100 * mc['p_fail_upper']:.3f} %",
-            "no design" if mc is None else mc["verdict"]]
+            _mc_text(rnd.montecarlo), _mc_text(rnd.acceptance)]
 
 
 def robust_figures(directory, result, montecarlos: Mapping[str, Any]) -> dict[str, str]:
@@ -887,7 +888,9 @@ def robust_figures(directory, result, montecarlos: Mapping[str, Any]) -> dict[st
     design in ``montecarlos`` (label -> MonteCarloResult with its landings)."""
     directory = Path(directory)
     rows = [{"round": r.round, "beta": r.beta, "a_max": None if r.candidate is None else r.a_max,
-             "verdict": None if r.montecarlo is None else r.montecarlo["verdict"]} for r in result.rounds]
+             "verdict": None if r.montecarlo is None else
+             ("meets" if r.accepted else "fails" if r.acceptance is not None else r.montecarlo["verdict"])}
+            for r in result.rounds]
     out = {"rounds": str(plot_robust_rounds(
         rows, directory / ROBUST_FIGURES["rounds"], baseline=result.baseline.landings["cond1"]["a_max"],
         start=result.start.landings["cond1"]["a_max"], accepted=result.chosen_round))}

@@ -4,34 +4,30 @@ The paper's CO checks a design at two fixed conditions found for its baseline; w
 critical depends on the design. This stage finds designs minimising the paper's objectives
 [a_max in cond1, L_max] whose probability of failure under ``[dispersion]`` is at most
 ``requirements.failure_probability_max``, by sequential optimisation and reliability assessment
-(SORA, Du and Chen 2004) on top of the study's CO, with the reliability index calibrated by
-real-landing Monte Carlos:
+(SORA, Du and Chen 2004) on top of the study's CO, each design accepted only by real landings:
 
 1. Start from the two-condition optimum (the study's verified AMGA design) and its Monte Carlo.
-2. Round r, reliability index beta_r (the first: beta = Phi^-1(1 - target), 2.78 for 0.27 %):
-   for each requirement that the previous design comes near in its Monte Carlo, the most
-   probable failure point on the beta-ball (:mod:`rlv_mujoco.robust.mpp`); points closer than
-   ``merge_distance`` in u share one condition. Each condition gets the study's DOE plan landed
-   in it and its own surrogates, and becomes one more dynamics subject of the CO (every landing
-   requirement at that condition, as cond2's subject has them). The CO front is verified by real
-   landings in every condition, as the study's is, and the chosen design gets a calibration
-   Monte Carlo (sequential looks, seed ``calibration_seed``).
-3. FORM's beta is only a first-order index: the failure region of a landing is curved (a stroke
-   breaks where pitch, drift and slope line up with one leg), so a design on the beta-ball's
-   limit may be far safer or less safe than Phi(-beta). The next round's beta moves by the Monte
-   Carlo's verdict: down by ``beta_step`` after a design that meets the target, to halfway
-   between the last met and missed index otherwise (a bisection on the index, the Monte Carlo as
-   its oracle).
-4. The design chosen (the lowest a_max among the rounds whose calibration Monte Carlo met the
-   target) is accepted only by a fresh Monte Carlo of real landings on independent points (seed
-   ``acceptance_seed``, one look of ``acceptance_samples``: the plain rule of docs/robust.md),
-   so that choosing among rounds on the calibration sample does not bias the verdict. If it
-   fails, the next candidate is tried.
+2. Round r: the reliability analysis of the current design: for each requirement its Monte Carlo
+   comes near, the most probable failure point on the ball ||u|| <= beta of the dispersion's
+   standard normal space (:mod:`rlv_mujoco.robust.mpp`; beta = Phi^-1(1 - target), 2.78 for
+   0.27 %). Each point that breaks its requirement becomes a landing condition (points closer
+   than ``merge_distance`` in u share one) with the study's DOE plan landed in it and its own
+   surrogates, and one more dynamics subject of the CO (every landing requirement at that
+   condition, as cond2's subject has them). The conditions add up over the rounds.
+3. The CO with every condition so far; its front verified by real landings in all of them, as the
+   study's is; the chosen design gets a check Monte Carlo (sequential looks, ``check_seed``).
+4. If the check meets the target, the design is accepted only by a fresh Monte Carlo of
+   independent landings (``acceptance_seed``, one look of ``acceptance_samples``: the plain rule
+   of docs/robust.md), so that the rounds' looks at the check sample do not bias the verdict.
+   Otherwise the next round analyses the new design. When no point on the ball breaks a
+   requirement and yet the Monte Carlo says the design fails, FORM's first-order index was
+   optimistic for it (the failure region is curved: a stroke breaks where drift, slope, pitch and
+   friction line up with one leg), and beta grows by ``beta_step`` for the search.
 
 Files, under DIR/robust/ (each step cached on the digests of its inputs, every Monte Carlo and
-DOE in a resumable store): ``montecarlo_baseline/``, ``montecarlo_start/``, ``round<r>/``
-(``mpp.json``, one DOE directory per condition, ``optimize.json``, ``verification.json``,
-``montecarlo/``), ``round<r>.json``, ``acceptance_<k>/`` and DIR/robust.json (the summary).
+DOE in a resumable store): ``montecarlo_baseline_*/``, ``montecarlo_start_*/``, ``round<r>/``
+(``mpp.json``, one DOE directory per new condition, ``optimize.json``, ``verification.json``,
+``check_*/``), ``round<r>.json``, ``acceptance_*/`` and DIR/robust.json (the summary).
 """
 
 from __future__ import annotations
@@ -63,33 +59,33 @@ MPP_REQUIREMENTS = ("c_min", "s_max", "a_max", "stable")
 
 @dataclass(frozen=True)
 class RobustSettings:
-    """Sizes of the robust stage (module docstring). ``search_margin``: a requirement gets a
-    most-probable-point search when the previous design's worst Monte Carlo landing comes within
-    this fraction of its limit (or breaks it); ``active_margin``: a point found becomes a
-    condition (a subject) when it comes within this fraction of the limit (the worst one always
-    does); ``merge_distance``: points nearer than this in u share one condition."""
+    """Sizes of the robust stage (module docstring). ``rounds``: CO rounds at most; ``beta``: the
+    reliability index of the searches (default Phi^-1(1 - target)); ``search_margin``: a
+    requirement is searched when the design's worst Monte Carlo landing comes within this fraction
+    of its limit (or breaks it); ``merge_distance``: points nearer than this in u share one
+    condition; ``beta_max``: how far beta may grow."""
 
     rounds: int = 3
     beta: float | None = None
-    beta_step: float = 0.6
-    calibration_samples: int = 2000
-    calibration_seed: int = 1
+    beta_step: float = 0.5
+    beta_max: float = 4.5
+    check_samples: int = 2000
+    check_seed: int = 1
     acceptance_samples: int = 2000
     acceptance_seed: int = 2
     mpp_explore: int = 64
     mpp_maxiter: int = 12
     search_margin: float = 0.5
-    active_margin: float = 0.1
     merge_distance: float = 0.5
     algorithm: str = "amga"
 
     def __post_init__(self):
-        for name in ("rounds", "calibration_samples", "acceptance_samples", "mpp_maxiter"):
+        for name in ("rounds", "check_samples", "acceptance_samples", "mpp_maxiter"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise RlvError(f"robust.{name}: must be a whole number >= 1, got {value!r}")
-        if self.beta is not None and not 0.0 < self.beta < 8.0:
-            raise RlvError(f"robust.beta: must be in (0, 8), got {self.beta!r}")
+        if self.beta is not None and not 0.0 < self.beta < self.beta_max:
+            raise RlvError(f"robust.beta: must be in (0, {self.beta_max:g}), got {self.beta!r}")
         if self.algorithm not in ("amga", "nsga2"):
             raise RlvError(f"robust.algorithm: expected amga or nsga2, got {self.algorithm!r}")
 
@@ -98,8 +94,7 @@ class RobustSettings:
 
 
 ROBUST_FULL = RobustSettings()
-ROBUST_QUICK = RobustSettings(rounds=1, calibration_samples=200, acceptance_samples=200, mpp_explore=8,
-                              mpp_maxiter=4)
+ROBUST_QUICK = RobustSettings(rounds=1, check_samples=200, acceptance_samples=200, mpp_explore=8, mpp_maxiter=4)
 
 
 # --- typed results ---------------------------------------------------------------------------------
@@ -127,21 +122,25 @@ class DesignSummary:
 
 @dataclass
 class RobustRound(StepResult):
-    """One SORA round (DIR/robust/round<r>.json): the index used, the most probable failure points
-    of the previous design, the conditions they became, the CO front with them, the design chosen
-    by real landings (None: no candidate met every requirement) and its calibration Monte Carlo."""
+    """One SORA round (DIR/robust/round<r>.json): the index its searches ended at, the design it
+    started from and that design's most probable failure points, the new conditions they became
+    (and every condition of the CO so far), the CO front, the design chosen by real landings
+    (None: no candidate met every requirement), its check Monte Carlo and, if that met the
+    target, the acceptance Monte Carlo on fresh landings."""
 
     round: int
     beta: float
     start_design: dict[str, float]
     mpps: list[dict]
     conditions: dict[str, dict]
+    all_conditions: list[str]
     fit: dict[str, dict]
     front: list[list[float]]
     co_wall_time: float
     candidate: dict | None
     montecarlo: dict | None
     meets_target: bool
+    acceptance: dict | None = None
 
     @property
     def design(self) -> dict[str, float] | None:
@@ -151,12 +150,16 @@ class RobustRound(StepResult):
     def a_max(self) -> float:
         return float(self.candidate["landings"]["cond1"]["a_max"]) if self.candidate else float("inf")
 
+    @property
+    def accepted(self) -> bool:
+        return bool(self.acceptance is not None and self.acceptance["meets_target"])
+
 
 @dataclass
 class RobustStudy(StepResult):
     """The robust stage (DIR/robust.json): its settings, the target and first index, the baseline
-    and the two-condition optimum across the dispersion, every round, the chosen round and the
-    acceptance Monte Carlo of its design (``accepted``: it met the target on fresh landings)."""
+    and the two-condition optimum across the dispersion, every round, and the robust optimum: the
+    design of ``chosen_round``, accepted by fresh landings (None: no round's design was)."""
 
     settings: dict[str, Any]
     target: float
@@ -165,16 +168,17 @@ class RobustStudy(StepResult):
     start: DesignSummary
     rounds: list[RobustRound]
     chosen_round: int | None
-    acceptance: list[DesignSummary]
-    accepted: bool
     robust: DesignSummary | None
     wall_time: float
+
+    @property
+    def accepted(self) -> bool:
+        return self.robust is not None
 
     def content(self) -> dict:
         out = super().content()
         out["baseline"], out["start"] = self.baseline.to_dict(), self.start.to_dict()
         out["rounds"] = [r.to_dict() for r in self.rounds]
-        out["acceptance"] = [a.to_dict() for a in self.acceptance]
         out["robust"] = None if self.robust is None else self.robust.to_dict()
         return out
 
@@ -183,7 +187,6 @@ class RobustStudy(StepResult):
         out = super()._fields(data)
         out["baseline"], out["start"] = DesignSummary.from_dict(data["baseline"]), DesignSummary.from_dict(data["start"])
         out["rounds"] = [RobustRound.from_dict(r) for r in data["rounds"]]
-        out["acceptance"] = [DesignSummary.from_dict(a) for a in data["acceptance"]]
         out["robust"] = None if data.get("robust") is None else DesignSummary.from_dict(data["robust"])
         return out
 
@@ -297,16 +300,14 @@ class _MppStep(StepResult):
     points: list[dict]
 
 
-def _conditions(r: int, mpps: Sequence[Mapping], active_margin: float, merge_distance: float) -> dict[str, dict]:
-    """Condition tables of the round: the points within active_margin of their limit (relative;
-    the most violated one whatever its margin), one per group of points nearer than
-    merge_distance in u (the most violated point of a group stands for it)."""
-    relative = {id(p): p["margin"] / max(abs(p["limit"]), 1e-12) for p in mpps}
-    order = sorted(mpps, key=lambda p: relative[id(p)])
+def _conditions(r: int, mpps: Sequence[Mapping], merge_distance: float) -> dict[str, dict]:
+    """Condition tables of the round: one per point that breaks its requirement, the points nearer
+    than merge_distance in u grouped (the most broken one, relative to its limit, stands for
+    them)."""
+    broken = sorted((p for p in mpps if p["margin"] < 0.0),
+                    key=lambda p: p["margin"] / max(abs(p["limit"]), 1e-12))
     kept: list[Mapping] = []
-    for p in order:
-        if kept and relative[id(p)] >= active_margin:
-            break
+    for p in broken:
         if all(np.linalg.norm(np.subtract(p["u"], q["u"])) >= merge_distance for q in kept):
             kept.append(p)
     out = {}
@@ -422,46 +423,66 @@ def _round_verification(ctx: _Context, r: int, cfg: Config, sets, stability, req
     return StudyDir(ctx.root / f"round{r}").cached("verification.json", Verification, inputs, compute)
 
 
-def _run_round(ctx: _Context, r: int, beta: float, start: Mapping[str, float], records: Sequence[Mapping],
-               previous: Sequence[Mapping], inputs: dict) -> RobustRound:
+def _analysis(ctx: _Context, r: int, beta: float, design: Mapping[str, float], records: Sequence[Mapping],
+              previous: Sequence[Mapping]) -> tuple[float, list[dict], dict[str, dict]]:
+    """The round's reliability analysis of ``design``: (beta, its most probable failure points, the
+    conditions of those that break). When none breaks although the Monte Carlo failed the design,
+    beta grows (module docstring, step 4) up to beta_max."""
+    while True:
+        mpps = _mpps(ctx, r, beta, design, records, previous)
+        conditions = _conditions(r, mpps, ctx.robust.merge_distance)
+        if conditions or beta + ctx.robust.beta_step > ctx.robust.beta_max:
+            return beta, mpps, conditions
+        ctx.say(f"  round {r}: no point on the ball breaks a requirement at beta {beta:.2f}, yet the "
+                f"Monte Carlo fails the design: beta {beta + ctx.robust.beta_step:.2f}")
+        beta += ctx.robust.beta_step
+
+
+def _co_round(ctx: _Context, r: int, conditions: Mapping[str, Mapping], inputs: dict):
+    """The CO with cond1, cond2 and ``conditions`` (each with its DOE and surrogates), its front
+    verified by real landings in all of them: (fit rows, optimum, verification)."""
     from .optim.landing_problem import CONDITION_REQUIREMENTS
 
-    mpps = _mpps(ctx, r, beta, start, records, previous)
-    conditions = _conditions(r, mpps, ctx.robust.active_margin, ctx.robust.merge_distance)
     sets = [ctx.study.surrogates()]
     fit_rows = dict(ctx.study.fit_summary().get("responses") or {})
     stability = {c: s.all_stable for c, s in ctx.study.doe_stability().items()}
     for name, table in conditions.items():
-        surrogates, rows, stable = _condition_surrogates(ctx, r, name, table)
+        surrogates, rows, stable = _condition_surrogates(ctx, int(name[1:name.index("_")]), name, table)
         sets.append(surrogates)
         fit_rows.update(rows)
         stability.update(stable)
-    cfg = with_overrides(ctx.cfg, {f"conditions.{n}": t for n, t in conditions.items()})
+    cfg = with_overrides(ctx.cfg, {f"conditions.{n}": dict(t) for n, t in conditions.items()})
     requirements = {**CONDITION_REQUIREMENTS, **{n: MPP_REQUIREMENTS for n in conditions}}
-    round_inputs = {**inputs, "conditions": digest(conditions), "fit": digest(fit_rows)}
+    round_inputs = {**inputs, "conditions": digest(dict(conditions)), "fit": digest(fit_rows)}
     optimum = _round_optimum(ctx, r, cfg, sets, stability, requirements, round_inputs)
     verification = _round_verification(ctx, r, cfg, sets, stability, requirements, fit_rows, optimum)
+    return fit_rows, optimum, verification
+
+
+def _run_round(ctx: _Context, r: int, beta: float, design: Mapping[str, float], records: Sequence[Mapping],
+               previous: Sequence[Mapping], earlier: Mapping[str, Mapping], inputs: dict) -> RobustRound:
+    """Round r (module docstring, steps 2-4) from ``design``, with the conditions of the earlier
+    rounds."""
+    beta, mpps, new = _analysis(ctx, r, beta, design, records, previous)
+    conditions = {**earlier, **new}
+    fit_rows, optimum, verification = _co_round(ctx, r, conditions, inputs)
     candidate = verification.chosen_candidate
-    mc = None
-    if candidate is not None:
-        ctx.say(f"  round {r}: calibration Monte Carlo of the chosen design")
-        mc = ctx.montecarlo(f"round{r}/montecarlo", candidate.design, ctx.robust.calibration_samples,
-                            ctx.robust.calibration_seed, sequential=True)
-    return RobustRound(
-        round=r, beta=beta, start_design=dict(start), mpps=list(mpps), conditions=conditions, fit=fit_rows,
-        front=optimum.F.tolist(), co_wall_time=optimum.wall_time,
-        candidate=None if candidate is None else candidate.to_dict(),
-        montecarlo=None if mc is None else mc.to_dict(), meets_target=bool(mc is not None and mc.meets_target))
-
-
-def _next_beta(beta: float, step: float, met: float | None, missed: float | None) -> float:
-    """The next round's index: a bisection between the smallest index met and the largest missed;
-    a step down (up) while only met (missed) indices are known."""
-    if met is None:
-        return beta + step
-    if missed is None:
-        return max(met - step, 0.1)
-    return 0.5 * (met + missed)
+    out = RobustRound(
+        round=r, beta=beta, start_design=dict(design), mpps=list(mpps), conditions=new,
+        all_conditions=list(conditions), fit=fit_rows, front=optimum.F.tolist(), co_wall_time=optimum.wall_time,
+        candidate=None if candidate is None else candidate.to_dict(), montecarlo=None, meets_target=False)
+    if candidate is None:
+        return out
+    ctx.say(f"  round {r}: check Monte Carlo of the chosen design")
+    check = ctx.montecarlo(f"round{r}/check", candidate.design, ctx.robust.check_samples,
+                           ctx.robust.check_seed, sequential=True)
+    out.montecarlo, out.meets_target = check.to_dict(), check.meets_target
+    if check.meets_target:
+        ctx.say(f"  round {r}: acceptance Monte Carlo on {ctx.robust.acceptance_samples} fresh landings")
+        accepted = ctx.montecarlo("acceptance", candidate.design, ctx.robust.acceptance_samples,
+                                  ctx.robust.acceptance_seed, sequential=False)
+        out.acceptance = accepted.to_dict()
+    return out
 
 
 # --- the stage -------------------------------------------------------------------------------------
@@ -469,30 +490,27 @@ def _next_beta(beta: float, step: float, met: float | None, missed: float | None
 
 def _rounds(ctx: _Context, beta0: float, start_design: Mapping[str, float], start_records: Sequence[Mapping],
             inputs: dict) -> list[RobustRound]:
+    """SORA rounds until one's design is accepted by fresh landings, or ``rounds`` of them."""
     rounds: list[RobustRound] = []
-    beta, met, missed = beta0, None, None
-    design, records, previous = dict(start_design), list(start_records), []
+    beta, design, records, previous, conditions = beta0, dict(start_design), list(start_records), [], {}
     for r in range(1, ctx.robust.rounds + 1):
-        ctx.say(f"robust round {r} of {ctx.robust.rounds} (beta {beta:.3f})")
-        round_inputs = {**inputs, "round": r, "beta": beta, "start": design, "previous": [p["u"] for p in previous]}
-        step = ctx.root / f"round{r}.json"
-        stored = ctx.study.read(f"{ROBUST_DIR}/round{r}.json", RobustRound) if step.is_file() else None
+        ctx.say(f"robust round {r} of at most {ctx.robust.rounds} (beta {beta:.3f})")
+        round_inputs = {**inputs, "round": r, "beta": beta, "start": design, "conditions": conditions,
+                        "previous": [p["u"] for p in previous]}
+        name = f"{ROBUST_DIR}/round{r}.json"
+        stored = ctx.study.read(name, RobustRound)
         if stored is not None and stored.inputs == jsonable(round_inputs):
             result = stored
         else:
-            result = _run_round(ctx, r, beta, design, records, previous, round_inputs)
+            result = _run_round(ctx, r, beta, design, records, previous, conditions, round_inputs)
             result.inputs = jsonable(round_inputs)
-            ctx.study.write(f"{ROBUST_DIR}/round{r}.json", result)
+            ctx.study.write(name, result)
         rounds.append(result)
-        if result.meets_target:
-            met = beta if met is None else min(met, beta)
-        else:
-            missed = beta if missed is None else max(missed, beta)
-        if result.design is not None:
-            design = result.design
-            records = _records(ctx, ctx.store_name(f"round{r}/montecarlo", design)) or records
-        previous = result.mpps
-        beta = _next_beta(beta, ctx.robust.beta_step, met, missed)
+        if result.accepted or result.design is None:
+            break
+        beta, design, previous = result.beta, result.design, result.mpps
+        conditions = {**conditions, **result.conditions}
+        records = _records(ctx, ctx.store_name(f"round{r}/check", design)) or records
     return rounds
 
 
@@ -507,20 +525,6 @@ def _records(ctx: _Context, name: str) -> list[dict]:
         return store.results()
 
 
-def _accept(ctx: _Context, rounds: Sequence[RobustRound]) -> tuple[int | None, list[DesignSummary], bool]:
-    """Fresh Monte Carlos of the met rounds' designs, lowest a_max first, until one meets the target."""
-    attempts = []
-    for rnd in sorted((r for r in rounds if r.meets_target), key=lambda r: r.a_max):
-        ctx.say(f"acceptance Monte Carlo of round {rnd.round}'s design (seed {ctx.robust.acceptance_seed}, "
-                f"{ctx.robust.acceptance_samples} landings)")
-        mc = ctx.montecarlo(f"acceptance_round{rnd.round}", rnd.design, ctx.robust.acceptance_samples,
-                            ctx.robust.acceptance_seed, sequential=False)
-        attempts.append(_summary(f"round {rnd.round}", rnd.design, mc, rnd.candidate))
-        if mc.meets_target:
-            return rnd.round, attempts, True
-    return None, attempts, False
-
-
 def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSettings = ROBUST_FULL,
                   workers: int | None = None, log: Callable[[str], None] | None = None,
                   start: OptimizeStudy | None = None, reused: list | None = None) -> RobustStudy:
@@ -533,9 +537,8 @@ def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSett
     from .robust.mpp import reliability_index
 
     workers = check_workers(default_workers() if workers is None else workers)
-    say = log or (lambda message: None)
     study = StudyDir(doe_dir)
-    ctx = _Context(study, settings, robust, workers, say)
+    ctx = _Context(study, settings, robust, workers, log or (lambda message: None))
     if start is None:
         start = optimize_study(doe_dir, robust.algorithm, settings=settings, workers=workers, figures=False,
                                reused=reused)
@@ -558,14 +561,14 @@ def _figures(ctx: _Context, result: RobustStudy, start: OptimizeStudy) -> dict[s
 
     robust = ctx.robust
     montecarlos = {
-        "baseline": (ctx.montecarlo("montecarlo_baseline", design_vector(ctx.cfg), robust.calibration_samples,
-                                    robust.calibration_seed, sequential=True), "baseline"),
-        "start": (ctx.montecarlo("montecarlo_start", start.chosen.design, robust.calibration_samples,
-                                 robust.calibration_seed, sequential=True), result.start.label)}
+        "baseline": (ctx.montecarlo("montecarlo_baseline", design_vector(ctx.cfg), robust.check_samples,
+                                    robust.check_seed, sequential=True), "baseline"),
+        "start": (ctx.montecarlo("montecarlo_start", start.chosen.design, robust.check_samples,
+                                 robust.check_seed, sequential=True), result.start.label)}
     if result.robust is not None:
-        montecarlos["robust"] = (ctx.montecarlo(f"acceptance_round{result.chosen_round}", result.robust.design,
-                                                robust.acceptance_samples, robust.acceptance_seed,
-                                                sequential=False), f"robust optimum (round {result.chosen_round})")
+        montecarlos["robust"] = (ctx.montecarlo("acceptance", result.robust.design, robust.acceptance_samples,
+                                                robust.acceptance_seed, sequential=False),
+                                 f"robust optimum (round {result.chosen_round})")
     requirements = ctx.cfg.requirements
     return robust_figures(ctx.study.path, result, {
         name: (mc, requirements, f"{label}: {mc.failures} of {mc.samples} landings fail "
@@ -577,21 +580,25 @@ def _stage(ctx: _Context, beta0: float, start: OptimizeStudy, inputs: dict) -> R
     began = time.perf_counter()
     robust = ctx.robust
     ctx.say("Monte Carlo of the baseline and of the two-condition optimum")
-    base_mc = ctx.montecarlo("montecarlo_baseline", design_vector(ctx.cfg), robust.calibration_samples,
-                             robust.calibration_seed, sequential=True)
-    start_mc = ctx.montecarlo("montecarlo_start", start.chosen.design, robust.calibration_samples,
-                              robust.calibration_seed, sequential=True)
+    base_mc = ctx.montecarlo("montecarlo_baseline", design_vector(ctx.cfg), robust.check_samples,
+                             robust.check_seed, sequential=True)
+    start_mc = ctx.montecarlo("montecarlo_start", start.chosen.design, robust.check_samples,
+                              robust.check_seed, sequential=True)
     rounds = _rounds(ctx, beta0, start.chosen.design, start_mc.records, inputs)
-    chosen, attempts, accepted = _accept(ctx, rounds)
-    robust_summary = attempts[-1] if accepted else None
+    last = rounds[-1]
+    chosen = last if last.accepted else None
     base = start.baseline
+    robust_summary = None
+    if chosen is not None:
+        robust_summary = DesignSummary(f"robust optimum (round {chosen.round})", chosen.design, chosen.acceptance,
+                                       dict(chosen.candidate["geometry"]), dict(chosen.candidate["landings"]))
     return RobustStudy(
         settings=robust.to_dict(), target=ctx.target, beta0=beta0,
         baseline=DesignSummary("baseline", dict(base.design), base_mc.to_dict(), dict(base.geometry),
                                dict(base.landings)),
         start=_summary(f"two-condition {robust.algorithm.upper()} optimum", start.chosen.design, start_mc,
                        start.chosen.to_dict()),
-        rounds=rounds, chosen_round=chosen, acceptance=attempts, accepted=accepted, robust=robust_summary,
+        rounds=rounds, chosen_round=None if chosen is None else chosen.round, robust=robust_summary,
         wall_time=time.perf_counter() - began)
 
 

@@ -7,7 +7,7 @@ from scipy.stats import norm
 
 from rlv_mujoco.robust.dispersion import to_physical, to_standard
 from rlv_mujoco.robust.mpp import most_probable_point, reliability_index, start_points
-from rlv_mujoco.robust_design import RobustSettings, _conditions, _next_beta
+from rlv_mujoco.robust_design import RobustSettings, _conditions
 from rlv_mujoco.errors import RlvError
 
 BETA = 2.78
@@ -106,28 +106,20 @@ def test_start_points_lie_on_the_sphere_and_follow_the_worst_landings(reference_
     assert np.allclose(starts[0], BETA * worst / np.linalg.norm(worst))  # the largest stroke first
 
 
-def test_next_beta_bisects_between_met_and_missed():
-    assert _next_beta(2.78, 0.6, met=2.78, missed=None) == pytest.approx(2.18)
-    assert _next_beta(2.18, 0.6, met=2.78, missed=2.18) == pytest.approx(2.48)
-    assert _next_beta(2.78, 0.6, met=None, missed=2.78) == pytest.approx(3.38)
-    assert _next_beta(0.3, 0.6, met=0.3, missed=None) == pytest.approx(0.1)
-
-
 def _point(requirement, u, margin, limit):
     return {"requirement": requirement, "u": list(u), "margin": margin, "limit": limit, "beta": BETA,
             "condition": {"v_vertical": 3.0, "duration": 1.0}}
 
 
-def test_conditions_keep_the_active_points_and_merge_the_close_ones():
-    stroke = _point("stroke", [2.0, 1.0, 0.0], -0.02, 0.165)            # broken
-    clearance = _point("clearance", [2.1, 1.1, 0.1], 0.01, 0.5)         # 2 % of its limit, close to stroke
-    tilt = _point("tilt", [-2.0, 0.0, 1.0], 20.0, 30.0)                 # far from its limit
-    acceleration = _point("acceleration", [0.0, -2.0, 1.0], 2.0, 50.0)  # 4 %: active, elsewhere
-    tables = _conditions(1, [tilt, clearance, stroke, acceleration], active_margin=0.1, merge_distance=0.5)
-    assert list(tables) == ["r1_stroke", "r1_acceleration"]
+def test_conditions_are_the_broken_points_the_close_ones_merged():
+    stroke = _point("stroke", [2.0, 1.0, 0.0], -0.02, 0.165)             # broken by 12 % of its limit
+    clearance = _point("clearance", [2.1, 1.1, 0.1], -0.01, 0.5)         # broken by 2 %, close to stroke
+    tilt = _point("tilt", [-2.0, 0.0, 1.0], 20.0, 30.0)                  # met
+    acceleration = _point("acceleration", [0.0, -2.0, 1.0], -2.0, 50.0)  # broken by 4 %, elsewhere
+    tables = _conditions(1, [tilt, clearance, stroke, acceleration], merge_distance=0.5)
+    assert list(tables) == ["r1_stroke", "r1_acceleration"]  # most broken first; clearance merged
     assert tables["r1_stroke"]["v_vertical"] == 3.0 and "round 1" in tables["r1_stroke"]["description"]
-    # the most violated point stands even when nothing is near its limit
-    assert list(_conditions(2, [tilt], active_margin=0.1, merge_distance=0.5)) == ["r2_tilt"]
+    assert _conditions(2, [tilt], merge_distance=0.5) == {}  # nothing broken: no condition
 
 
 def test_robust_settings_are_checked():

@@ -31,6 +31,8 @@ def test_the_round_adds_its_conditions_as_subjects_and_lands_in_them(robust_stud
     assert result is not None and payload["robust"]["beta0"] == pytest.approx(2.782, abs=1e-3)
     (rnd,) = result.rounds
     assert rnd.conditions and all(name.startswith("r1_") for name in rnd.conditions)
+    assert rnd.all_conditions == list(rnd.conditions)  # the first round: nothing earlier
+    assert all(next(p for p in rnd.mpps if f"r1_{p['requirement']}" == name)["margin"] < 0 for name in rnd.conditions)
     optimum = json.loads((out / "robust" / "round1" / "optimize.json").read_text())
     subjects = optimum["history"]["subject_names"]
     assert [f"dynamics_{name}" for name in rnd.conditions] == subjects[-len(rnd.conditions):]
@@ -55,8 +57,9 @@ def test_the_monte_carlos_judge_every_design(robust_study):
     # the baseline row's own numbers: its changes are zero and its landings are the study's baseline
     assert rows[0]["a_max_change"] == pytest.approx(0.0)
     # 200 landings cannot show 0.27 % (1,109 at least): no round meets the target, nothing is accepted
-    assert not result.accepted and result.robust is None and result.acceptance == []
-    assert result.rounds[0].montecarlo is None or result.rounds[0].montecarlo["samples"] <= 200
+    assert not result.accepted and result.robust is None and result.chosen_round is None
+    (rnd,) = result.rounds
+    assert rnd.acceptance is None and (rnd.montecarlo is None or rnd.montecarlo["samples"] <= 200)
     for figure in ("robust_rounds.png", "robust_mc_baseline.png", "robust_mc_two_condition.png"):
         assert (out / figure).stat().st_size > 1000
 
