@@ -695,11 +695,13 @@ def _robust_table(console: Console, result) -> None:
                       f"{100 * row['p_fail_upper']:.3f} %", change("a_max"), change("L_max"), change("e"),
                       "-" if row["s_max_cond2"] is None else f"{1e3 * row['s_max_cond2']:.1f} mm")
     console.print(table)
-    if result.robust is None:
-        console.print(Text("no round's design met the target on a fresh Monte Carlo", style="bold red"))
+    acc = result.final.montecarlo
+    line = (f"{result.final.label}: {acc['failures']} of {acc['samples']} fresh landings fail, one-sided 95 % "
+            f"bound {100 * acc['p_fail_upper']:.3f} %")
+    if result.accepted:
+        console.print(f"{line}: accepted as the robust optimum")
     else:
-        console.print(f"robust optimum: round {result.chosen_round}, accepted by "
-                      f"{result.robust.montecarlo['samples']} fresh landings")
+        console.print(Text(f"{line}: NOT accepted (no robust optimum)", style="bold red"))
 
 
 @command(output_dirs=("out_dir",))

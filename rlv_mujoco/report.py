@@ -608,30 +608,49 @@ def plot_montecarlo(result: "MonteCarloResult", requirements, path: str | Path,
     return _save(fig, Path(path))
 
 
-def plot_robust_rounds(rounds: Sequence[Mapping[str, Any]], path, *, baseline: float, start: float,
-                       accepted: int | None = None) -> Path:
-    """The robust stage's rounds: each round's design, a_max in cond1 against the reliability
-    index it was designed for, marked by its Monte Carlos' verdict; the baseline's and
-    the two-condition optimum's a_max for scale. ``rounds``: dicts with round, beta, a_max
-    (None: no design) and verdict."""
-    fig = Figure(figsize=(6.4, 4.2), layout="constrained")
-    ax = fig.subplots()
-    styles = {"meets": ("tab:green", "o", "meets the target"), "fails": ("tab:red", "x", "misses it"),
-              "undecided": ("tab:orange", "s", "undecided"), None: ("0.5", "v", "no design")}
-    shown = set()
-    for row in rounds:
-        color, marker, label = styles.get(row.get("verdict"), styles[None])
-        y = row["a_max"] if row.get("a_max") is not None else baseline
-        ax.scatter([row["beta"]], [y], color=color, marker=marker, s=60,
-                   label=None if label in shown else label, zorder=3)
-        shown.add(label)
-        ax.annotate(f"round {row['round']}" + (" (accepted)" if row["round"] == accepted else ""),
-                    (row["beta"], y), textcoords="offset points", xytext=(6, 4), fontsize=8)
-    ax.axhline(baseline, color="0.3", ls="--", lw=1, label=f"baseline {baseline:.2f}")
-    ax.axhline(start, color="tab:blue", ls=":", lw=1, label=f"two-condition optimum {start:.2f}")
-    ax.set_xlabel("reliability index beta of the round's most probable failure points")
-    ax.set_ylabel("a_max in cond1, real landing (m/s²)")
-    ax.legend(fontsize=8)
+def plot_robust_rounds(rounds: Sequence[Mapping[str, Any]], path, *, baseline: float, target: float,
+                       design_probability: float, acceptance: Mapping[str, Any] | None = None) -> Path:
+    """The robust stage's rounds (round 0: the two-condition optimum): each design's a_max in
+    cond1 (real landing) above, its Monte Carlo's P(fail) with the 95 % Clopper-Pearson interval
+    below, against the target and the P(fail) the rounds design for; the final design's
+    acceptance on fresh landings marked apart. ``rounds`` and ``acceptance``: dicts with round,
+    a_max, p_fail, low, high, failures, samples, meets (p_fail None: no Monte Carlo)."""
+    fig = Figure(figsize=(6.4, 6.0), layout="constrained")
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    shown = [row for row in rounds if row.get("a_max") is not None]
+    top.plot([r["round"] for r in shown], [r["a_max"] for r in shown], "o-", color="tab:blue")
+    for row in shown:
+        top.annotate(f"{row['a_max']:.2f}", (row["round"], row["a_max"]), textcoords="offset points",
+                     xytext=(6, 4), fontsize=8)
+    top.axhline(baseline, color="0.3", ls="--", lw=1, label=f"baseline {baseline:.2f}")
+    top.set_ylabel("a_max in cond1 (m/s²)")
+    top.legend(fontsize=8)
+    floor = 0.1 * min(target, design_probability)
+
+    def interval(rows, shift=0.0, **style):
+        rows = [r for r in rows if r.get("p_fail") is not None]
+        if not rows:
+            return
+        x = np.array([r["round"] for r in rows], dtype=float) + shift
+        y = np.maximum([r["p_fail"] for r in rows], floor)
+        low, high = np.maximum([r["low"] for r in rows], floor), np.maximum([r["high"] for r in rows], floor)
+        bottom.errorbar(x, y, yerr=[y - low, high - y], fmt="o", capsize=3, **style)
+        for xi, yi, r in zip(x, y, rows):
+            bottom.annotate(f"{r['failures']}/{r['samples']}", (xi, yi), textcoords="offset points",
+                            xytext=(6, 4), fontsize=8)
+
+    interval(rounds, color="tab:blue", label="Monte Carlo of the round's design (rounds' seed)")
+    if acceptance is not None:
+        interval([acceptance], shift=0.15, color="tab:green" if acceptance.get("meets") else "tab:red",
+                 label="acceptance: fresh landings")
+    bottom.axhline(target, color="tab:red", ls="--", lw=1, label=f"target {100 * target:g} %")
+    bottom.axhline(design_probability, color="tab:green", ls=":", lw=1,
+                   label=f"designed for {100 * design_probability:.3g} %")
+    bottom.set_yscale("log")
+    bottom.set_ylabel("P(fail), 95 % interval (0 failures drawn at the floor)")
+    bottom.set_xlabel("round (0: the two-condition optimum)")
+    bottom.set_xticks(sorted({int(r["round"]) for r in rounds}))
+    bottom.legend(fontsize=7)
     return _save(fig, Path(path))
 
 
@@ -843,28 +862,33 @@ def robust_lines(result) -> list[str]:
     from .reproduce import PAPER_CHANGES
 
     rows = comparison_rows(result)
+    acc = result.final.montecarlo
     lines = ["## Robust design across the touchdown dispersion", "",
              f"Target: P(fail) <= {100 * result.target:g} % ([requirements] failure_probability_max), met "
              "when the one-sided 95 % Clopper-Pearson bound of real landings drawn from [dispersion] is at "
-             f"or below it. SORA rounds from the two-condition optimum at beta = {result.beta0:.3f} "
-             "(docs/robust.md); a design is accepted only by fresh landings.", "", _robust_table(rows), ""]
-    if result.robust is None:
-        lines += ["**No round's design met the target on a fresh Monte Carlo**: no robust optimum.", ""]
-    else:
-        robust, start = rows[-1], rows[1]
-        costs = ", ".join(f"{key} {robust[f'{key}_change']:+.2f} % (two-condition {start[f'{key}_change']:+.2f} %, "
-                          f"paper {paper:+.2f} %)" for key, paper in PAPER_CHANGES.items())
-        lines += [f"Against the baseline, the robust optimum (round {result.chosen_round}): {costs}.", ""]
-    lines += ["Rounds (each: the most probable failure points of the current design on the beta-ball that "
-              "break a requirement became conditions with their own DOE and surrogates, one more CO subject "
-              "each; the conditions add up):", "",
-              markdown_table(["round", "beta", "new conditions", "a_max cond1 of its design", "check MC",
-                              "fresh MC (acceptance)"], [_round_row(r) for r in result.rounds]), "",
+             f"or below it. The rounds design for P(fail) {100 * result.design_probability:.3g} % (beta = "
+             f"{result.beta:.3f}), so that {acc['samples']} fresh landings accept a design with probability "
+             f"{result.settings['power']:g} (docs/robust.md); SORA rounds from the two-condition optimum, "
+             f"{'converged' if result.converged else 'NOT converged'} after {len(result.rounds)} analyses.", "",
+             _robust_table(rows), ""]
+    final, start = rows[-1], rows[1]
+    costs = ", ".join(f"{key} {final[f'{key}_change']:+.2f} % (two-condition {start[f'{key}_change']:+.2f} %, "
+                      f"paper {paper:+.2f} %)" for key, paper in PAPER_CHANGES.items()
+                      if final.get(f"{key}_change") is not None and start.get(f"{key}_change") is not None)
+    verdict = "**accepted**" if result.accepted else "**NOT accepted: no robust optimum**"
+    lines += [f"The final design ({result.final.label}) on {acc['samples']} fresh landings (seed {acc['seed']}): "
+              f"{acc['failures']} fail, one-sided 95 % bound {100 * acc['p_fail_upper']:.3f} %: {verdict}. "
+              f"Against the baseline: {costs}.", ""]
+    lines += ["Rounds (each: the most probable failure points of the current design on the beta-ball; those "
+              "that break a requirement became conditions with their own DOE and surrogates, one more CO "
+              "subject each; the conditions add up; a round whose points break nothing has converged):", "",
+              markdown_table(["round", "most probable points (margin)", "new conditions",
+                              "a_max cond1 of its design", "check MC (rounds' seed)"],
+                             [_round_row(r) for r in result.rounds]), "",
               f"![rounds]({ROBUST_FIGURES['rounds']})", ""]
     lines += ["", "Where each design fails across the dispersion (rank correlations, failures over the most "
               "influential dimensions, each response against its limit):", ""]
-    lines += [f"![{name}]({ROBUST_FIGURES[name]})" for name in ("baseline", "start", "robust")
-              if name != "robust" or result.robust is not None]
+    lines += [f"![{name}]({ROBUST_FIGURES[name]})" for name in ("baseline", "start", "robust")]
     return lines + [""]
 
 
@@ -878,22 +902,30 @@ def _mc_text(mc: Mapping | None) -> str:
 def _round_row(rnd) -> list[str]:
     conditions = "; ".join(f"{name}: v {t['v_vertical']:.2f} m/s, drift {t['v_horizontal']:.2f}, slope "
                            f"{t['slope_deg']:.2f} deg, pitch {t['pitch_deg']:.2f} deg, friction "
-                           f"x{t['friction_scale']:.2f}" for name, t in rnd.conditions.items()) or "none"
-    return [str(rnd.round), f"{rnd.beta:.3f}", conditions, "-" if rnd.candidate is None else _fmt(rnd.a_max),
-            _mc_text(rnd.montecarlo), _mc_text(rnd.acceptance)]
+                           f"x{t['friction_scale']:.2f}" for name, t in rnd.conditions.items()) or "none (converged)"
+    points = ", ".join(f"{p['requirement']} {p['margin']:+.4g}" for p in rnd.mpps) or "-"
+    return [str(rnd.round), points, conditions, "-" if rnd.candidate is None else _fmt(rnd.a_max),
+            _mc_text(rnd.montecarlo)]
+
+
+def _interval_row(round_: int, a_max: float | None, mc: Mapping | None) -> dict:
+    row = {"round": round_, "a_max": a_max, "p_fail": None}
+    if mc is not None:
+        row.update(p_fail=mc["p_fail"], low=mc["p_fail_low"], high=mc["p_fail_high"], samples=mc["samples"],
+                   failures=mc["failures"], meets=mc["meets_target"])
+    return row
 
 
 def robust_figures(directory, result, montecarlos: Mapping[str, Any]) -> dict[str, str]:
     """The robust stage's figures in ``directory``: its rounds, and the Monte Carlo figure of each
     design in ``montecarlos`` (label -> MonteCarloResult with its landings)."""
     directory = Path(directory)
-    rows = [{"round": r.round, "beta": r.beta, "a_max": None if r.candidate is None else r.a_max,
-             "verdict": None if r.montecarlo is None else
-             ("meets" if r.accepted else "fails" if r.acceptance is not None else r.montecarlo["verdict"])}
-            for r in result.rounds]
+    rows = [_interval_row(0, result.start.landings["cond1"]["a_max"], result.start.montecarlo)]
+    rows += [_interval_row(r.round, r.a_max, r.montecarlo) for r in result.rounds if r.candidate is not None]
     out = {"rounds": str(plot_robust_rounds(
         rows, directory / ROBUST_FIGURES["rounds"], baseline=result.baseline.landings["cond1"]["a_max"],
-        start=result.start.landings["cond1"]["a_max"], accepted=result.chosen_round))}
+        target=result.target, design_probability=result.design_probability,
+        acceptance=_interval_row(result.final_round, None, result.final.montecarlo)))}
     for name, (mc, requirements, title) in montecarlos.items():
         out[name] = str(plot_montecarlo(mc, requirements, directory / ROBUST_FIGURES[name], title=title))
     return out

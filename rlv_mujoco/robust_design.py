@@ -4,25 +4,30 @@ The paper's CO checks a design at two fixed conditions found for its baseline; w
 critical depends on the design. This stage finds designs minimising the paper's objectives
 [a_max in cond1, L_max] whose probability of failure under ``[dispersion]`` is at most
 ``requirements.failure_probability_max``, by sequential optimisation and reliability assessment
-(SORA, Du and Chen 2004) on top of the study's CO, each design accepted only by real landings:
+(SORA, Du and Chen 2004) on top of the study's CO, the design accepted only by real landings:
 
-1. Start from the two-condition optimum (the study's verified AMGA design) and its Monte Carlo.
-2. Round r: the reliability analysis of the current design: for each requirement its Monte Carlo
+1. The design index. A design is accepted by a Monte Carlo of ``acceptance_samples`` fresh
+   landings whose one-sided 95 % bound meets the target; a design whose true P(fail) is the target
+   itself passes that only 5 % of the time. So the rounds design for the smaller P(fail) that passes
+   it with probability ``power`` (:func:`rlv_mujoco.robust.stats.design_probability`: 0.041 % for
+   2000 landings, power 0.8 and a 0.27 % target), i.e. the reliability index beta = Phi^-1(1 - p_d)
+   (3.34), unless ``beta`` is given.
+2. Start from the two-condition optimum (the study's verified AMGA design) and its Monte Carlo.
+3. Round r: the reliability analysis of the current design: for each requirement its Monte Carlo
    comes near, the most probable failure point on the ball ||u|| <= beta of the dispersion's
-   standard normal space (:mod:`rlv_mujoco.robust.mpp`; beta = Phi^-1(1 - target), 2.78 for
-   0.27 %). Each point that breaks its requirement becomes a landing condition (points closer
-   than ``merge_distance`` in u share one) with the study's DOE plan landed in it and its own
+   standard normal space (:mod:`rlv_mujoco.robust.mpp`). Each point that breaks its requirement by
+   more than ``converged_margin`` of its limit becomes a landing condition (points closer than
+   ``merge_distance`` in u share one) with the study's DOE plan landed in it and its own
    surrogates, and one more dynamics subject of the CO (every landing requirement at that
-   condition, as cond2's subject has them). The conditions add up over the rounds.
-3. The CO with every condition so far; its front verified by real landings in all of them, as the
-   study's is; the chosen design gets a check Monte Carlo (sequential looks, ``check_seed``).
-4. If the check meets the target, the design is accepted only by a fresh Monte Carlo of
-   independent landings (``acceptance_seed``, one look of ``acceptance_samples``: the plain rule
-   of docs/robust.md), so that the rounds' looks at the check sample do not bias the verdict.
-   Otherwise the next round analyses the new design. When no point on the ball breaks a
-   requirement and yet the Monte Carlo says the design fails, FORM's first-order index was
-   optimistic for it (the failure region is curved: a stroke breaks where drift, slope, pitch and
-   friction line up with one leg), and beta grows by ``beta_step`` for the search.
+   condition, as cond2's subject has them). The conditions add up over the rounds. When no point
+   breaks, the design has converged and the rounds stop.
+4. The CO with every condition so far; its front verified by real landings in all of them, as the
+   study's is; the chosen design gets a check Monte Carlo (``check_samples``, sequential looks,
+   ``check_seed``): a diagnostic, and the landings the next round's searches start from.
+5. After at most ``rounds`` COs (and the analysis of the last design), the last design is accepted
+   or refused by ONE Monte Carlo of independent landings (``acceptance_seed``, one look of
+   ``acceptance_samples``: the plain rule of docs/robust.md), so no look of the rounds biases the
+   verdict.
 
 Files, under DIR/robust/ (each step cached on the digests of its inputs, every Monte Carlo and
 DOE in a resumable store): ``montecarlo_baseline_*/``, ``montecarlo_start_*/``, ``round<r>/``
@@ -60,16 +65,18 @@ MPP_REQUIREMENTS = ("c_min", "s_max", "a_max", "stable")
 @dataclass(frozen=True)
 class RobustSettings:
     """Sizes of the robust stage (module docstring). ``rounds``: CO rounds at most; ``beta``: the
-    reliability index of the searches (default Phi^-1(1 - target)); ``search_margin``: a
-    requirement is searched when the design's worst Monte Carlo landing comes within this fraction
-    of its limit (or breaks it); ``merge_distance``: points nearer than this in u share one
-    condition; ``beta_max``: how far beta may grow."""
+    reliability index of the searches (default from ``power`` and the acceptance test, step 1);
+    ``converged_margin``: a most probable point breaking its limit by less than this fraction of
+    it counts as on the limit (the surrogates' and the verification's resolution);
+    ``search_margin``: a requirement is searched when the design's worst Monte Carlo landing comes
+    within this fraction of its limit (or breaks it); ``merge_distance``: points nearer than this
+    in u share one condition."""
 
     rounds: int = 3
     beta: float | None = None
-    beta_step: float = 0.5
-    beta_max: float = 4.5
-    check_samples: int = 2000
+    power: float = 0.8
+    converged_margin: float = 0.005
+    check_samples: int = 500
     check_seed: int = 1
     acceptance_samples: int = 2000
     acceptance_seed: int = 2
@@ -84,8 +91,11 @@ class RobustSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise RlvError(f"robust.{name}: must be a whole number >= 1, got {value!r}")
-        if self.beta is not None and not 0.0 < self.beta < self.beta_max:
-            raise RlvError(f"robust.beta: must be in (0, {self.beta_max:g}), got {self.beta!r}")
+        if self.beta is not None and not 0.0 < self.beta < 8.0:
+            raise RlvError(f"robust.beta: must be in (0, 8), got {self.beta!r}")
+        for name in ("power", "converged_margin"):
+            if not 0.0 < getattr(self, name) < 1.0:
+                raise RlvError(f"robust.{name}: must be in (0, 1), got {getattr(self, name)!r}")
         if self.algorithm not in ("amga", "nsga2"):
             raise RlvError(f"robust.algorithm: expected amga or nsga2, got {self.algorithm!r}")
 
@@ -94,7 +104,7 @@ class RobustSettings:
 
 
 ROBUST_FULL = RobustSettings()
-ROBUST_QUICK = RobustSettings(rounds=1, check_samples=200, acceptance_samples=200, mpp_explore=8, mpp_maxiter=4)
+ROBUST_QUICK = RobustSettings(rounds=1, check_samples=100, acceptance_samples=200, mpp_explore=8, mpp_maxiter=4)
 
 
 # --- typed results ---------------------------------------------------------------------------------
@@ -122,11 +132,11 @@ class DesignSummary:
 
 @dataclass
 class RobustRound(StepResult):
-    """One SORA round (DIR/robust/round<r>.json): the index its searches ended at, the design it
-    started from and that design's most probable failure points, the new conditions they became
-    (and every condition of the CO so far), the CO front, the design chosen by real landings
-    (None: no candidate met every requirement), its check Monte Carlo and, if that met the
-    target, the acceptance Monte Carlo on fresh landings."""
+    """One SORA round (DIR/robust/round<r>.json): the index of its searches, the design it started
+    from and that design's most probable failure points, the new conditions those that break
+    became (none: the design has converged, and the round ends there), every condition of its CO,
+    the CO front, the design chosen by real landings (None: no CO, or no candidate met every
+    requirement) and its check Monte Carlo."""
 
     round: int
     beta: float
@@ -139,8 +149,10 @@ class RobustRound(StepResult):
     co_wall_time: float
     candidate: dict | None
     montecarlo: dict | None
-    meets_target: bool
-    acceptance: dict | None = None
+
+    @property
+    def converged(self) -> bool:
+        return not self.conditions
 
     @property
     def design(self) -> dict[str, float] | None:
@@ -150,44 +162,48 @@ class RobustRound(StepResult):
     def a_max(self) -> float:
         return float(self.candidate["landings"]["cond1"]["a_max"]) if self.candidate else float("inf")
 
-    @property
-    def accepted(self) -> bool:
-        return bool(self.acceptance is not None and self.acceptance["meets_target"])
-
 
 @dataclass
 class RobustStudy(StepResult):
-    """The robust stage (DIR/robust.json): its settings, the target and first index, the baseline
-    and the two-condition optimum across the dispersion, every round, and the robust optimum: the
-    design of ``chosen_round``, accepted by fresh landings (None: no round's design was)."""
+    """The robust stage (DIR/robust.json): its settings, the target, the design probability and
+    index of the rounds, the baseline and the two-condition optimum across the dispersion, every
+    round, and the final design (that of round ``final_round``; 0: the two-condition optimum) with
+    its acceptance Monte Carlo on fresh landings. ``robust``: the final design when that Monte
+    Carlo accepted it, else None."""
 
     settings: dict[str, Any]
     target: float
-    beta0: float
+    design_probability: float
+    beta: float
     baseline: DesignSummary
     start: DesignSummary
     rounds: list[RobustRound]
-    chosen_round: int | None
-    robust: DesignSummary | None
+    converged: bool
+    final_round: int
+    final: DesignSummary
     wall_time: float
 
     @property
     def accepted(self) -> bool:
-        return self.robust is not None
+        return bool(self.final.montecarlo["meets_target"])
+
+    @property
+    def robust(self) -> DesignSummary | None:
+        return self.final if self.accepted else None
 
     def content(self) -> dict:
         out = super().content()
-        out["baseline"], out["start"] = self.baseline.to_dict(), self.start.to_dict()
+        for name in ("baseline", "start", "final"):
+            out[name] = getattr(self, name).to_dict()
         out["rounds"] = [r.to_dict() for r in self.rounds]
-        out["robust"] = None if self.robust is None else self.robust.to_dict()
         return out
 
     @classmethod
     def _fields(cls, data: Mapping) -> dict:
         out = super()._fields(data)
-        out["baseline"], out["start"] = DesignSummary.from_dict(data["baseline"]), DesignSummary.from_dict(data["start"])
+        for name in ("baseline", "start", "final"):
+            out[name] = DesignSummary.from_dict(data[name])
         out["rounds"] = [RobustRound.from_dict(r) for r in data["rounds"]]
-        out["robust"] = None if data.get("robust") is None else DesignSummary.from_dict(data["robust"])
         return out
 
 
@@ -300,12 +316,15 @@ class _MppStep(StepResult):
     points: list[dict]
 
 
-def _conditions(r: int, mpps: Sequence[Mapping], merge_distance: float) -> dict[str, dict]:
-    """Condition tables of the round: one per point that breaks its requirement, the points nearer
-    than merge_distance in u grouped (the most broken one, relative to its limit, stands for
-    them)."""
-    broken = sorted((p for p in mpps if p["margin"] < 0.0),
-                    key=lambda p: p["margin"] / max(abs(p["limit"]), 1e-12))
+def _relative_margin(point: Mapping) -> float:
+    return point["margin"] / max(abs(point["limit"]), 1e-12)
+
+
+def _conditions(r: int, mpps: Sequence[Mapping], merge_distance: float, converged_margin: float) -> dict[str, dict]:
+    """Condition tables of the round: one per point that breaks its requirement by more than
+    converged_margin of its limit, the points nearer than merge_distance in u grouped (the most
+    broken one, relative to its limit, stands for them)."""
+    broken = sorted((p for p in mpps if _relative_margin(p) < -converged_margin), key=_relative_margin)
     kept: list[Mapping] = []
     for p in broken:
         if all(np.linalg.norm(np.subtract(p["u"], q["u"])) >= merge_distance for q in kept):
@@ -423,21 +442,6 @@ def _round_verification(ctx: _Context, r: int, cfg: Config, sets, stability, req
     return StudyDir(ctx.root / f"round{r}").cached("verification.json", Verification, inputs, compute)
 
 
-def _analysis(ctx: _Context, r: int, beta: float, design: Mapping[str, float], records: Sequence[Mapping],
-              previous: Sequence[Mapping]) -> tuple[float, list[dict], dict[str, dict]]:
-    """The round's reliability analysis of ``design``: (beta, its most probable failure points, the
-    conditions of those that break). When none breaks although the Monte Carlo failed the design,
-    beta grows (module docstring, step 4) up to beta_max."""
-    while True:
-        mpps = _mpps(ctx, r, beta, design, records, previous)
-        conditions = _conditions(r, mpps, ctx.robust.merge_distance)
-        if conditions or beta + ctx.robust.beta_step > ctx.robust.beta_max:
-            return beta, mpps, conditions
-        ctx.say(f"  round {r}: no point on the ball breaks a requirement at beta {beta:.2f}, yet the "
-                f"Monte Carlo fails the design: beta {beta + ctx.robust.beta_step:.2f}")
-        beta += ctx.robust.beta_step
-
-
 def _co_round(ctx: _Context, r: int, conditions: Mapping[str, Mapping], inputs: dict):
     """The CO with cond1, cond2 and ``conditions`` (each with its DOE and surrogates), its front
     verified by real landings in all of them: (fit rows, optimum, verification)."""
@@ -460,58 +464,70 @@ def _co_round(ctx: _Context, r: int, conditions: Mapping[str, Mapping], inputs: 
 
 
 def _run_round(ctx: _Context, r: int, beta: float, design: Mapping[str, float], records: Sequence[Mapping],
-               previous: Sequence[Mapping], earlier: Mapping[str, Mapping], inputs: dict) -> RobustRound:
-    """Round r (module docstring, steps 2-4) from ``design``, with the conditions of the earlier
-    rounds."""
-    beta, mpps, new = _analysis(ctx, r, beta, design, records, previous)
+               previous: Sequence[Mapping], earlier: Mapping[str, Mapping] | None, inputs: dict) -> RobustRound:
+    """Round r (module docstring, steps 3-4) from ``design``, with the conditions of the earlier
+    rounds (None: the analysis alone, no CO); it ends after the analysis when the design has
+    converged."""
+    mpps = _mpps(ctx, r, beta, design, records, previous)
+    new = _conditions(r, mpps, ctx.robust.merge_distance, ctx.robust.converged_margin)
+    out = RobustRound(round=r, beta=beta, start_design=dict(design), mpps=list(mpps), conditions=new,
+                      all_conditions=[], fit={}, front=[], co_wall_time=0.0, candidate=None, montecarlo=None)
+    if not new:
+        ctx.say(f"  round {r}: no most probable point breaks a requirement: converged")
+    if not new or earlier is None:
+        return out
     conditions = {**earlier, **new}
     fit_rows, optimum, verification = _co_round(ctx, r, conditions, inputs)
     candidate = verification.chosen_candidate
-    out = RobustRound(
-        round=r, beta=beta, start_design=dict(design), mpps=list(mpps), conditions=new,
-        all_conditions=list(conditions), fit=fit_rows, front=optimum.F.tolist(), co_wall_time=optimum.wall_time,
-        candidate=None if candidate is None else candidate.to_dict(), montecarlo=None, meets_target=False)
+    out.all_conditions, out.fit, out.front = list(conditions), fit_rows, optimum.F.tolist()
+    out.co_wall_time = optimum.wall_time
     if candidate is None:
+        ctx.say(f"  round {r}: no candidate of the front met every requirement in real landings")
         return out
-    ctx.say(f"  round {r}: check Monte Carlo of the chosen design")
+    out.candidate = candidate.to_dict()
+    ctx.say(f"  round {r}: check Monte Carlo of the chosen design (a_max {out.a_max:.2f} m/s^2)")
     check = ctx.montecarlo(f"round{r}/check", candidate.design, ctx.robust.check_samples,
                            ctx.robust.check_seed, sequential=True)
-    out.montecarlo, out.meets_target = check.to_dict(), check.meets_target
-    if check.meets_target:
-        ctx.say(f"  round {r}: acceptance Monte Carlo on {ctx.robust.acceptance_samples} fresh landings")
-        accepted = ctx.montecarlo("acceptance", candidate.design, ctx.robust.acceptance_samples,
-                                  ctx.robust.acceptance_seed, sequential=False)
-        out.acceptance = accepted.to_dict()
+    out.montecarlo = check.to_dict()
     return out
 
 
 # --- the stage -------------------------------------------------------------------------------------
 
 
-def _rounds(ctx: _Context, beta0: float, start_design: Mapping[str, float], start_records: Sequence[Mapping],
+def _rounds(ctx: _Context, beta: float, start_design: Mapping[str, float], start_records: Sequence[Mapping],
             inputs: dict) -> list[RobustRound]:
-    """SORA rounds until one's design is accepted by fresh landings, or ``rounds`` of them."""
+    """SORA rounds until the design converges, or ``rounds`` COs and the analysis of the last
+    design; a round whose CO finds no verified design ends them too."""
     rounds: list[RobustRound] = []
-    beta, design, records, previous, conditions = beta0, dict(start_design), list(start_records), [], {}
-    for r in range(1, ctx.robust.rounds + 1):
-        ctx.say(f"robust round {r} of at most {ctx.robust.rounds} (beta {beta:.3f})")
+    design, records, previous, conditions = dict(start_design), list(start_records), [], {}
+    for r in range(1, ctx.robust.rounds + 2):
+        last = r == ctx.robust.rounds + 1
+        ctx.say(f"robust round {r}" + (" (the analysis of the last design)" if last else
+                                      f" of at most {ctx.robust.rounds} (beta {beta:.3f})"))
         round_inputs = {**inputs, "round": r, "beta": beta, "start": design, "conditions": conditions,
-                        "previous": [p["u"] for p in previous]}
+                        "previous": [p["u"] for p in previous], "analysis_only": last}
         name = f"{ROBUST_DIR}/round{r}.json"
         stored = ctx.study.read(name, RobustRound)
         if stored is not None and stored.inputs == jsonable(round_inputs):
             result = stored
         else:
-            result = _run_round(ctx, r, beta, design, records, previous, conditions, round_inputs)
+            result = _run_round(ctx, r, beta, design, records, previous, None if last else conditions,
+                                round_inputs)
             result.inputs = jsonable(round_inputs)
             ctx.study.write(name, result)
         rounds.append(result)
-        if result.accepted or result.design is None:
+        if result.converged or result.design is None or last:
             break
-        beta, design, previous = result.beta, result.design, result.mpps
+        design, previous = result.design, result.mpps
         conditions = {**conditions, **result.conditions}
         records = _records(ctx, ctx.store_name(f"round{r}/check", design)) or records
     return rounds
+
+
+def _final(rounds: Sequence[RobustRound]) -> int:
+    """The round whose design is the stage's last (0: the two-condition optimum)."""
+    return max((r.round for r in rounds if r.candidate is not None), default=0)
 
 
 def _records(ctx: _Context, name: str) -> list[dict]:
@@ -534,8 +550,6 @@ def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSett
     ``robust.algorithm``, computed or reused)."""
     from .parallel import check_workers, default_workers
     from .reproduce import _surrogate_inputs, optimize_study
-    from .robust.mpp import reliability_index
-
     workers = check_workers(default_workers() if workers is None else workers)
     study = StudyDir(doe_dir)
     ctx = _Context(study, settings, robust, workers, log or (lambda message: None))
@@ -545,13 +559,40 @@ def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSett
     if start.chosen is None:
         raise RlvError(f"{study.path}: the two-condition {robust.algorithm.upper()} optimum met no requirement "
                        "set in real landings; the robust stage needs a verified design to start from")
-    beta0 = robust.beta if robust.beta is not None else reliability_index(ctx.target)
+    beta, p_design = design_index(ctx.target, robust)
     inputs = {**_surrogate_inputs(study), "start": start.chosen.design, "robust": robust.to_dict(),
               "co": settings.co_inputs(), "max_candidates": settings.max_candidates, "target": ctx.target}
-    result = study.cached(ROBUST_SUMMARY, RobustStudy, inputs, lambda: _stage(ctx, beta0, start, inputs),
+    result = study.cached(ROBUST_SUMMARY, RobustStudy, inputs, lambda: _stage(ctx, beta, p_design, start, inputs),
                           reused=reused)
     _figures(ctx, result, start)
     return result
+
+
+def design_index(target: float, robust: RobustSettings) -> tuple[float, float]:
+    """(beta, design P(fail)) of the rounds (module docstring, step 1): ``robust.beta`` when given;
+    else from the acceptance test's power, or, when ``acceptance_samples`` are too few to show the
+    target at all (a quick smoke run), the target itself."""
+    from scipy.stats import norm
+
+    from .robust.stats import acceptance_count, design_probability
+
+    if robust.beta is not None:
+        return float(robust.beta), float(norm.sf(robust.beta))
+    if acceptance_count(target, robust.acceptance_samples) < 0:
+        return float(norm.isf(target)), float(target)
+    p_design = design_probability(target, robust.acceptance_samples, robust.power)
+    return float(norm.isf(p_design)), float(p_design)
+
+
+def _side_by_side(ctx: _Context, prefix: str, design: Mapping[str, float]):
+    """The Monte Carlo of the baseline or the two-condition optimum: the acceptance size on the
+    rounds' seed (the final design's acceptance landings stay unseen by the rounds)."""
+    return ctx.montecarlo(prefix, design, ctx.robust.acceptance_samples, ctx.robust.check_seed, sequential=False)
+
+
+def _acceptance(ctx: _Context, design: Mapping[str, float]):
+    return ctx.montecarlo("acceptance", design, ctx.robust.acceptance_samples, ctx.robust.acceptance_seed,
+                          sequential=False)
 
 
 def _figures(ctx: _Context, result: RobustStudy, start: OptimizeStudy) -> dict[str, str]:
@@ -559,16 +600,10 @@ def _figures(ctx: _Context, result: RobustStudy, start: OptimizeStudy) -> dict[s
     stores (complete: no landing is run)."""
     from .report import robust_figures
 
-    robust = ctx.robust
     montecarlos = {
-        "baseline": (ctx.montecarlo("montecarlo_baseline", design_vector(ctx.cfg), robust.check_samples,
-                                    robust.check_seed, sequential=True), "baseline"),
-        "start": (ctx.montecarlo("montecarlo_start", start.chosen.design, robust.check_samples,
-                                 robust.check_seed, sequential=True), result.start.label)}
-    if result.robust is not None:
-        montecarlos["robust"] = (ctx.montecarlo("acceptance", result.robust.design, robust.acceptance_samples,
-                                                robust.acceptance_seed, sequential=False),
-                                 f"robust optimum (round {result.chosen_round})")
+        "baseline": (_side_by_side(ctx, "montecarlo_baseline", design_vector(ctx.cfg)), "baseline"),
+        "start": (_side_by_side(ctx, "montecarlo_start", start.chosen.design), result.start.label),
+        "robust": (_acceptance(ctx, result.final.design), result.final.label)}
     requirements = ctx.cfg.requirements
     return robust_figures(ctx.study.path, result, {
         name: (mc, requirements, f"{label}: {mc.failures} of {mc.samples} landings fail "
@@ -576,29 +611,32 @@ def _figures(ctx: _Context, result: RobustStudy, start: OptimizeStudy) -> dict[s
         for name, (mc, label) in montecarlos.items()})
 
 
-def _stage(ctx: _Context, beta0: float, start: OptimizeStudy, inputs: dict) -> RobustStudy:
+def _stage(ctx: _Context, beta: float, p_design: float, start: OptimizeStudy, inputs: dict) -> RobustStudy:
     began = time.perf_counter()
-    robust = ctx.robust
     ctx.say("Monte Carlo of the baseline and of the two-condition optimum")
-    base_mc = ctx.montecarlo("montecarlo_baseline", design_vector(ctx.cfg), robust.check_samples,
-                             robust.check_seed, sequential=True)
-    start_mc = ctx.montecarlo("montecarlo_start", start.chosen.design, robust.check_samples,
-                              robust.check_seed, sequential=True)
-    rounds = _rounds(ctx, beta0, start.chosen.design, start_mc.records, inputs)
-    last = rounds[-1]
-    chosen = last if last.accepted else None
+    base_mc = _side_by_side(ctx, "montecarlo_baseline", design_vector(ctx.cfg))
+    start_mc = _side_by_side(ctx, "montecarlo_start", start.chosen.design)
+    ctx.say(f"robust rounds design for P(fail) {100 * p_design:.3f} % (beta {beta:.3f}), so that "
+            f"{ctx.robust.acceptance_samples} fresh landings accept it with probability {ctx.robust.power:g}")
+    rounds = _rounds(ctx, beta, start.chosen.design, start_mc.records, inputs)
+    final_round = _final(rounds)
+    label = f"{ctx.robust.algorithm.upper()}"
+    if final_round:
+        candidate = rounds[final_round - 1].candidate
+        final_label = f"robust optimum (round {final_round})"
+    else:
+        candidate = start.chosen.to_dict()
+        final_label = f"two-condition {label} optimum, unchanged by the rounds"
+    ctx.say(f"acceptance Monte Carlo of the final design on {ctx.robust.acceptance_samples} fresh landings")
+    accepted = _acceptance(ctx, candidate["design"])
     base = start.baseline
-    robust_summary = None
-    if chosen is not None:
-        robust_summary = DesignSummary(f"robust optimum (round {chosen.round})", chosen.design, chosen.acceptance,
-                                       dict(chosen.candidate["geometry"]), dict(chosen.candidate["landings"]))
     return RobustStudy(
-        settings=robust.to_dict(), target=ctx.target, beta0=beta0,
+        settings=ctx.robust.to_dict(), target=ctx.target, design_probability=p_design, beta=beta,
         baseline=DesignSummary("baseline", dict(base.design), base_mc.to_dict(), dict(base.geometry),
                                dict(base.landings)),
-        start=_summary(f"two-condition {robust.algorithm.upper()} optimum", start.chosen.design, start_mc,
-                       start.chosen.to_dict()),
-        rounds=rounds, chosen_round=None if chosen is None else chosen.round, robust=robust_summary,
+        start=_summary(f"two-condition {label} optimum", start.chosen.design, start_mc, start.chosen.to_dict()),
+        rounds=rounds, converged=bool(rounds and rounds[-1].converged), final_round=final_round,
+        final=_summary(final_label, candidate["design"], accepted, candidate),
         wall_time=time.perf_counter() - began)
 
 
@@ -621,7 +659,7 @@ def comparison_rows(result: RobustStudy) -> list[dict[str, Any]]:
     """Baseline, two-condition optimum and robust optimum side by side: the Monte Carlo's P(fail)
     with its interval, bound and modes, the paper's four quantities with their change against
     the baseline, both strokes and the cond2 clearance (real landings)."""
-    designs = [result.baseline, result.start] + ([result.robust] if result.robust is not None else [])
+    designs = [result.baseline, result.start, result.final]
     rows = []
     for summary in designs:
         mc = summary.montecarlo

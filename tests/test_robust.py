@@ -33,6 +33,7 @@ from rlv_mujoco.robust import (
     load_design, lower_bound, planned_looks, run_montecarlo, sample_conditions, sample_points,
     samples_for_no_failure, to_physical, to_standard, upper_bound,
 )
+from rlv_mujoco.robust.stats import acceptance_count, design_probability
 from rlv_mujoco.robust.worstcase import box_corners, fold_into_space, symmetry, worst_case
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,6 +94,26 @@ def test_samples_for_no_failure_is_the_first_n_whose_bound_meets_the_target():
     assert (1 - p) ** 1108 > 0.05 >= (1 - p) ** 1109
     assert upper_bound(0, 1108) > p >= upper_bound(0, 1109)
     assert samples_for_no_failure(0.01) == math.ceil(math.log(0.05) / math.log(0.99)) == 299
+
+
+def test_design_probability_gives_the_acceptance_test_its_power():
+    p = 0.0027
+    # the acceptance count is the last k whose bound meets the target: checked on the bound itself
+    for n in (1109, 2000, 4000):
+        k = acceptance_count(p, n)
+        assert upper_bound(k, n) <= p < upper_bound(k + 1, n)
+    assert acceptance_count(p, 1108) == -1 and acceptance_count(p, 1109) == 0
+    # by hand for n = 2000: bound(1) = 0.237 % <= 0.27 % < bound(2) = 0.315 %
+    assert acceptance_count(p, 2000) == 1
+    for n, power in ((2000, 0.8), (4000, 0.8), (2000, 0.5)):
+        k = acceptance_count(p, n)
+        q = design_probability(p, n, power)
+        assert binom.cdf(k, n, q) == pytest.approx(power, rel=1e-9)
+        assert q < p
+    # n = 2000, power 0.8: (1 + 2000 q) exp(-2000 q) = 0.8 (Poisson), q ~ 0.041 %
+    assert design_probability(p, 2000) == pytest.approx(0.000412, rel=0.01)
+    with pytest.raises(ValueError, match="1109"):
+        design_probability(p, 1000)
 
 
 def test_planned_looks_halve_down_to_the_first():

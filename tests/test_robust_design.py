@@ -8,7 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 from rlv_mujoco.cli import app
-from rlv_mujoco.robust_design import ROBUST_SUMMARY, RobustStudy, comparison_rows
+from rlv_mujoco.robust_design import (ROBUST_QUICK, ROBUST_SUMMARY, RobustSettings, RobustStudy, _conditions,
+                                      comparison_rows, design_index)
 from rlv_mujoco.study import StudyDir
 
 runner = CliRunner()
@@ -28,8 +29,13 @@ def robust_study(tmp_path_factory, reference_path):
 def test_the_round_adds_its_conditions_as_subjects_and_lands_in_them(robust_study, reference_cfg):
     out, _output, payload = robust_study
     result = StudyDir(out).read(ROBUST_SUMMARY, RobustStudy)
-    assert result is not None and payload["robust"]["beta0"] == pytest.approx(2.782, abs=1e-3)
-    (rnd,) = result.rounds
+    # 200 acceptance landings cannot show 0.27 %: the quick stage designs for the target itself
+    assert result is not None and payload["robust"]["beta"] == pytest.approx(2.782, abs=1e-3)
+    rnd = result.rounds[0]
+    if len(result.rounds) == 2:  # one CO at most, then the analysis of its design alone
+        assert rnd.candidate is not None and result.rounds[1].all_conditions == []
+        assert result.rounds[1].start_design == rnd.design and result.rounds[1].candidate is None
+    assert len(result.rounds) <= 2
     assert rnd.conditions and all(name.startswith("r1_") for name in rnd.conditions)
     assert rnd.all_conditions == list(rnd.conditions)  # the first round: nothing earlier
     assert all(next(p for p in rnd.mpps if f"r1_{p['requirement']}" == name)["margin"] < 0 for name in rnd.conditions)
@@ -56,11 +62,16 @@ def test_the_monte_carlos_judge_every_design(robust_study):
         assert 0 <= row["failures"] <= row["samples"] and row["p_fail_low"] <= row["p_fail"] <= row["p_fail_high"]
     # the baseline row's own numbers: its changes are zero and its landings are the study's baseline
     assert rows[0]["a_max_change"] == pytest.approx(0.0)
-    # 200 landings cannot show 0.27 % (1,109 at least): no round meets the target, nothing is accepted
-    assert not result.accepted and result.robust is None and result.chosen_round is None
-    (rnd,) = result.rounds
-    assert rnd.acceptance is None and (rnd.montecarlo is None or rnd.montecarlo["samples"] <= 200)
-    for figure in ("robust_rounds.png", "robust_mc_baseline.png", "robust_mc_two_condition.png"):
+    assert len(rows) == 3 and rows[2]["label"] == result.final.label
+    # 200 landings cannot show 0.27 % (1,109 at least): the final design is judged and refused
+    assert not result.accepted and result.robust is None
+    assert result.final.montecarlo["samples"] == 200 and result.final.montecarlo["seed"] == 2
+    if result.final_round:
+        assert result.final.design == result.rounds[result.final_round - 1].design
+    rnd = result.rounds[0]
+    assert rnd.montecarlo is None or (rnd.montecarlo["samples"] <= 100 and rnd.montecarlo["seed"] == 1)
+    for figure in ("robust_rounds.png", "robust_mc_baseline.png", "robust_mc_two_condition.png",
+                   "robust_mc_robust.png"):
         assert (out / figure).stat().st_size > 1000
 
 
@@ -76,4 +87,37 @@ def test_a_rerun_reuses_the_stage(robust_study):
 def test_the_command_prints_the_comparison(robust_study):
     _out, output, _payload = robust_study
     assert "Across the touchdown dispersion" in output and "baseline" in output
-    assert "no round's design met the target" in output
+    assert "NOT accepted" in output
+
+
+def test_design_index_gives_the_acceptance_its_power():
+    from scipy.stats import binom, norm
+
+    beta, p = design_index(0.0027, RobustSettings())
+    # 2000 fresh landings accept with at most 1 failure; designed so that happens 80 % of the time
+    assert binom.cdf(1, 2000, p) == pytest.approx(0.8, rel=1e-9) and beta == pytest.approx(norm.isf(p))
+    assert beta == pytest.approx(3.344, abs=1e-3)
+    assert design_index(0.0027, RobustSettings(beta=3.0)) == (3.0, pytest.approx(norm.sf(3.0)))
+    assert design_index(0.0027, ROBUST_QUICK)[0] == pytest.approx(norm.isf(0.0027))
+
+
+def _point(requirement, margin, limit, u):
+    return {"requirement": requirement, "margin": margin, "limit": limit, "u": u, "beta": 3.0,
+            "condition": {"v_vertical": 2.0 + margin}}
+
+
+def test_conditions_keep_the_broken_points_beyond_the_tolerance_one_per_neighbourhood():
+    points = [_point("stroke", -0.0005, 0.165, [3.0, 0.0]),     # -0.3 % of its limit: on it
+              _point("clearance", -0.05, 0.5, [0.0, 3.0]),      # -10 %: broken
+              _point("acceleration", +1.0, 60.0, [0.0, -3.0]),  # holds
+              _point("stroke", -0.01, 0.165, [0.1, 2.9])]       # -6 %, 0.14 from the clearance point
+    assert _conditions(2, points, merge_distance=0.5, converged_margin=0.005) == {
+        "r2_clearance": {"description": "robust round 2: most probable clearance failure at beta 3.000 "
+                                        "(docs/robust.md)", "v_vertical": 1.95}}
+    kept = _conditions(2, points, merge_distance=0.1, converged_margin=0.005)
+    assert list(kept) == ["r2_clearance", "r2_stroke"] and kept["r2_stroke"]["v_vertical"] == pytest.approx(1.99)
+    assert _conditions(2, points, merge_distance=0.1, converged_margin=0.2) == {}
+    bad = ("power", 1.0), ("converged_margin", 0.0), ("rounds", 0)
+    for name, value in bad:
+        with pytest.raises(Exception, match=f"robust.{name}"):
+            RobustSettings(**{name: value})

@@ -90,6 +90,37 @@ def samples_for_no_failure(target: float, confidence: float = CONFIDENCE) -> int
     return n
 
 
+def acceptance_count(target: float, samples: int, confidence: float = CONFIDENCE) -> int:
+    """The most failures among ``samples`` landings that still show P(fail) <= ``target``: the
+    largest k with upper_bound(k, samples) <= target, or -1 when even none would not (fewer
+    landings than :func:`samples_for_no_failure`). The upper bound grows with k."""
+    _check_counts(0, samples)
+    if not 0.0 < target < 1.0:
+        raise ValueError(f"target: must be in (0, 1), got {target!r}")
+    k = -1
+    while k + 1 <= samples and upper_bound(k + 1, samples, confidence) <= target:
+        k += 1
+    return k
+
+
+def design_probability(target: float, samples: int, power: float = 0.8,
+                       confidence: float = CONFIDENCE) -> float:
+    """The P(fail) to design for so that an acceptance Monte Carlo of ``samples`` fresh landings
+    shows P(fail) <= ``target`` with probability ``power``: the p with P(Binom(samples, p) <= k) =
+    power, k = :func:`acceptance_count`. A design whose true P(fail) equals the target itself
+    passes such a test only about 5 % of the time: the test is built not to pass it.
+
+    P(Binom(n, p) <= k) = 1 - I_p(k + 1, n - k) (the regularised incomplete beta function), so p
+    is the (1 - power) quantile of Beta(k + 1, n - k)."""
+    if not 0.0 < power < 1.0:
+        raise ValueError(f"power: must be in (0, 1), got {power!r}")
+    k = acceptance_count(target, samples, confidence)
+    if k < 0:
+        raise ValueError(f"samples: {samples} landings cannot show P(fail) <= {target:g} at {confidence:g} "
+                         f"even with no failure (it takes {samples_for_no_failure(target, confidence)})")
+    return float(beta.ppf(1.0 - power, k + 1, samples - k))
+
+
 def planned_looks(samples: int, first: int = 100) -> list[int]:
     """Sample counts for sequential looks: ``samples``, halved while the count stays >= ``first``
     (2000 -> 125, 250, 500, 1000, 2000), in increasing order."""
