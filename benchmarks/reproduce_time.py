@@ -1,6 +1,6 @@
 """Wall time of `rlv reproduce`, step by step (issue 8: under 15 minutes on the 2-core machine).
 
-    python benchmarks/reproduce_time.py --out DIR [--quick] [--workers K] [--results FILE]
+    python benchmarks/reproduce_time.py --out DIR [--quick] [--no-robust] [--workers K] [--results FILE]
 
 Runs :func:`rlv_mujoco.reproduce.reproduce` into DIR (resuming whatever DIR already holds: steps
 reused from an earlier run are listed as such and their time is that run's, read from their
@@ -21,6 +21,7 @@ from pathlib import Path
 from rlv_mujoco import study
 from rlv_mujoco.config import load_config
 from rlv_mujoco.reproduce import FULL, QUICK, reproduce
+from rlv_mujoco.robust_design import ROBUST_FULL, ROBUST_QUICK
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,6 +41,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--results", default=str(ROOT / "benchmarks" / "results" / "reproduce.md"))
     parser.add_argument("--label", default="")
+    parser.add_argument("--no-robust", action="store_true", help="without the robust stage")
     args = parser.parse_args()
 
     cfg = load_config(args.config)
@@ -48,7 +50,9 @@ def main() -> None:
     load_start = os.getloadavg()
     date = time.strftime("%a %b %d %H:%M:%S %Z %Y")
     start = time.perf_counter()
-    summary = reproduce(cfg, out_dir, settings=settings, workers=args.workers)
+    robust = None if args.no_robust else (ROBUST_QUICK if args.quick else ROBUST_FULL)
+    summary = reproduce(cfg, out_dir, settings=settings, workers=args.workers, robust=robust,
+                        log=lambda message: print(message, flush=True))
     total = time.perf_counter() - start
     load_end = os.getloadavg()
 
@@ -85,6 +89,7 @@ def main() -> None:
         f"Settings: {'quick' if s['quick'] else 'full'}: {s['samples']} DOE samples, validate "
         f"{s['validate']}, CO {s['co_evals']} system evaluations x 2 algorithms (population "
         f"{s['pop_size']}, ASA {s['asa_evals']} + {s['asa_polish']}), all-at-once {s['aao_evals']}; "
+        f"robust stage: {'none' if robust is None else robust.to_dict()}; "
         f"{args.workers} workers; directory `{out_dir}`.",
         "",
         "| step | wall time (s) | note |",

@@ -79,3 +79,18 @@ def test_the_cli_table_and_the_recording_summary_show_every_response(reference_c
     assert rows[0][1] == f"{result.a_max:.2f}" and "(<= 50)" in rows[0][2]
     assert len([r for r in rows if r[0].startswith("leg ")]) == 4
     assert {r.name for r in KINEMATIC_RESPONSES} == {"valid", "alpha_deg", "margin"}
+
+
+def test_an_unsettled_landing_does_not_pass_stable(reference_cfg):
+    from rlv_mujoco.optim.landing_problem import requirement_checks
+
+    geometry = {"alpha_deg": 15.0, "margin": 0.1, "valid": True}
+    landing = {"a_max": 30.0, "s_max": 0.12, "c_min": 0.8, "stable": True}
+    by_outcome = {}
+    for outcome in ("settled", "unsettled", "tipped"):
+        landings = {c: {**landing, "outcome": outcome, "stable": outcome != "tipped"} for c in ("cond1", "cond2")}
+        checks = requirement_checks(reference_cfg, geometry, landings)
+        by_outcome[outcome] = (checks["cond1.stable"].ok, checks["cond2.stable"].ok, checks["cond1.a_max"].ok)
+    # stable, yet still moving when its extension ran out: not shown to stay up
+    assert by_outcome == {"settled": (True, True, True), "unsettled": (False, False, True),
+                          "tipped": (False, False, True)}

@@ -397,8 +397,17 @@ def requirement_checks(cfg: Config, geometry: Mapping, landings: Mapping[str, Ma
     checks = {r.name: Check(**check(r.name, geometry[r.name], req)) for r in KINEMATIC_RESPONSES}
     for condition, names in (conditions or CONDITION_REQUIREMENTS).items():
         for name in names:
-            checks[f"{condition}.{name}"] = Check(**check(name, landings[condition][name], req))
+            checks[f"{condition}.{name}"] = Check(**check(name, _value(landings[condition], name), req))
     return checks
+
+
+def _value(landing: Mapping, name: str) -> Any:
+    """A landing's value of one requirement. "stable" is met only by a landing that settled on
+    its pads: a landing still moving when its extension ran out ("unsettled") has not shown that
+    it stays up, so it does not pass (docs/landing_verdict.md)."""
+    if name == "stable" and landing.get("outcome", "settled") != "settled":
+        return False
+    return landing[name]
 
 
 @dataclass
