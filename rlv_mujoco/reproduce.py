@@ -24,7 +24,7 @@ from .responses import response, surrogate_names
 from .study import (
     ALGORITHMS, ALL_AT_ONCE, ALPHA_MARGIN_DEG, BASELINE, DOE, FULL, MARGIN_RMSE, QUICK, REPRODUCE, STATE, SURROGATES, AllAtOnce,
     Baseline, Comparison, DoeSummary, FitSummary, Optimum, OptimizeStudy, ReproduceSummary,
-    Settings, StudyDir, Verification, digest, front_file, optimum_file, read_json,
+    Settings, StudyDir, Verification, digest, front_file, optimum_file, read_json_or_none,
     verification_file, write_json,
 )
 
@@ -405,7 +405,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
 
 
 def _read_state(study: StudyDir) -> dict:
-    state = read_json(study.file(STATE))
+    state = read_json_or_none(study.file(STATE))
     return state if isinstance(state, dict) else {}
 
 

@@ -55,7 +55,7 @@ __all__ = [
     "Settings", "FULL", "QUICK", "digest", "file_digest",
     "StepResult", "Baseline", "Stability", "Optimum", "AllAtOnce", "Check", "Candidate",
     "Verification", "Comparison", "OptimizeStudy", "DoeSummary", "FitSummary", "ReproduceSummary",
-    "StudyDir", "read_json", "write_json",
+    "StudyDir", "read_json_or_none", "write_json",
 ]
 
 # --- the file names of a study directory ---------------------------------------------------------
@@ -552,7 +552,7 @@ class StudyDir:
         its design variables in its order and its bounds. Reads surrogates.json only."""
         json_path = self.surrogate_paths()[0]
         self.surrogates_digest()  # both files present
-        document = read_json(json_path)
+        document = read_json_or_none(json_path)
         if not isinstance(document, dict):
             raise RlvError(f"{json_path}: not valid JSON; refit the surrogates (rlv fit {self.path})")
         meta = document.get("metadata") if isinstance(document.get("metadata"), dict) else {}
@@ -582,13 +582,13 @@ class StudyDir:
 
     def fit_summary(self) -> dict[str, Any]:
         """fit.json (the surrogates' accuracy), or {} when there is none."""
-        return read_json(self.file(FIT)) or {}
+        return read_json_or_none(self.file(FIT)) or {}
 
     # -- settings of an earlier `rlv reproduce` ------------------------------------------------
 
     def settings(self) -> Settings:
         """The settings `rlv reproduce` last used in DIR, else :data:`FULL`."""
-        stored = read_json(self.file(REPRODUCE))
+        stored = read_json_or_none(self.file(REPRODUCE))
         if not isinstance(stored, dict) or not isinstance(stored.get("settings"), dict):
             return FULL
         try:
@@ -603,7 +603,7 @@ class StudyDir:
     def read(self, name: str, result: type[R]) -> R | None:
         """The stored result of a step, whatever its inputs; None if absent, unreadable or
         edited since it was written (its content digest differs)."""
-        data = read_json(self.file(name))
+        data = read_json_or_none(self.file(name))
         if not isinstance(data, dict) or data.get("result_digest") != _content_digest(data):
             return None
         try:
@@ -642,7 +642,7 @@ def _content_digest(data: Mapping) -> str:
     return digest({k: v for k, v in data.items() if k not in _STEP_KEYS})
 
 
-def read_json(path: Path) -> Any:
+def read_json_or_none(path: Path) -> Any:
     """The JSON in a file, or None if it is missing or not JSON."""
     try:
         return json.loads(Path(path).read_text())

@@ -222,6 +222,17 @@ def test_one_condition_name_is_not_read_letter_by_letter(tmp_path):
     assert summary["conditions"] == ["cond1"] and summary["counts"]["cond1"]["ok"] == 2
 
 
+def test_evaluate_design_refuses_a_condition_string(reference_cfg):
+    from rlv_mujoco.config import design_vector
+    from rlv_mujoco.optim.landing_problem import evaluate_design
+
+    landed = []
+    with pytest.raises(TypeError, match="conditions: expected a sequence of condition names"):
+        evaluate_design(reference_cfg, design_vector(reference_cfg), simulator=lambda c, n: landed.append(n),
+                        conditions="cond1")
+    assert landed == []  # refused before any landing
+
+
 def test_the_plan_refuses_a_negative_seed_and_an_oversized_plan():
     with pytest.raises(ConfigError, match="seed: must be >= 0"):
         maximin_lhs(10, 2, seed=-1)

@@ -469,6 +469,8 @@ def evaluate_design(cfg: Config, design: Mapping[str, float], simulator: Callabl
     landings}; ``simulator(cfg, condition) -> dict`` (default :func:`rlv_mujoco.simulate`)."""
     from ..geometry import geometry
 
+    if isinstance(conditions, str):  # a name is a sequence of letters: say so, do not land "c", "o"...
+        raise TypeError(f"conditions: expected a sequence of condition names, got the string {conditions!r}")
     simulator = simulator or _default_simulator
     designed = apply_design(cfg, {k: float(v) for k, v in design.items()})
     geo = geometry(designed).to_dict()
