@@ -881,8 +881,9 @@ def robust_lines(result) -> list[str]:
               f"Against the baseline: {costs}.", ""]
     lines += ["Rounds (each: the most probable failure points of the current design on the beta-ball; those "
               "that break a requirement became conditions with their own DOE and surrogates, one more CO "
-              "subject each; the conditions add up; a round whose points break nothing has converged):", "",
-              markdown_table(["round", "most probable points (margin)", "new conditions",
+              "subject each; the conditions add up; a round whose points break nothing has converged, and when "
+              "the converged design's own Monte Carlo fails it, beta is raised by the factor measured):", "",
+              markdown_table(["round", "beta", "most probable points (margin)", "new conditions",
                               "a_max cond1 of its design", "check MC (rounds' seed)"],
                              [_round_row(r) for r in result.rounds]), "",
               f"![rounds]({ROBUST_FIGURES['rounds']})", ""]
@@ -904,7 +905,7 @@ def _round_row(rnd) -> list[str]:
                            f"{t['slope_deg']:.2f} deg, pitch {t['pitch_deg']:.2f} deg, friction "
                            f"x{t['friction_scale']:.2f}" for name, t in rnd.conditions.items()) or "none (converged)"
     points = ", ".join(f"{p['requirement']} {p['margin']:+.4g}" for p in rnd.mpps) or "-"
-    return [str(rnd.round), points, conditions, "-" if rnd.candidate is None else _fmt(rnd.a_max),
+    return [str(rnd.round), f"{rnd.beta:.3f}", points, conditions, "-" if rnd.candidate is None else _fmt(rnd.a_max),
             _mc_text(rnd.montecarlo)]
 
 

@@ -20,11 +20,15 @@ critical depends on the design. This stage finds designs minimising the paper's 
    ``merge_distance`` in u share one) with the study's DOE plan landed in it and its own
    surrogates, and one more dynamics subject of the CO (every landing requirement at that
    condition, as cond2's subject has them). The conditions add up over the rounds. When no point
-   breaks, the design has converged and the rounds stop.
+   breaks, the design has converged (step 5).
 4. The CO with every condition so far; its front verified by real landings in all of them, as the
    study's is; the chosen design gets a check Monte Carlo (``check_samples``, sequential looks,
-   ``check_seed``): a diagnostic, and the landings the next round's searches start from.
-5. After at most ``rounds`` COs (and the analysis of the last design), the last design is accepted
+   ``check_seed``), whose worst landings the next round's searches start from.
+5. A converged design whose check Monte Carlo would itself fail the acceptance rule shows that
+   FORM's Phi(-beta) is optimistic for this vehicle (several failure regions, e.g. the four legs'
+   symmetric copies of one): beta is raised by the measured factor (:func:`calibrated_beta`) and
+   the rounds go on from the same design. Otherwise the rounds stop.
+6. After at most ``rounds`` COs (and the analysis of the last design), the last design is accepted
    or refused by ONE Monte Carlo of independent landings (``acceptance_seed``, one look of
    ``acceptance_samples``: the plain rule of docs/robust.md), so no look of the rounds biases the
    verdict.
@@ -39,6 +43,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import itertools
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -72,11 +77,11 @@ class RobustSettings:
     within this fraction of its limit (or breaks it); ``merge_distance``: points nearer than this
     in u share one condition."""
 
-    rounds: int = 3
+    rounds: int = 4
     beta: float | None = None
     power: float = 0.8
     converged_margin: float = 0.005
-    check_samples: int = 500
+    check_samples: int = 2000
     check_seed: int = 1
     acceptance_samples: int = 2000
     acceptance_seed: int = 2
@@ -346,7 +351,7 @@ def _condition_surrogates(ctx: _Context, r: int, name: str, table: Mapping) -> t
     cfg = with_overrides(ctx.cfg, {f"conditions.{name}": dict(table)})
     meta = ctx.study.doe_meta()
     directory = StudyDir(ctx.root / f"round{r}" / name)
-    ctx.say(f"  round {r}: the DOE's {meta['n_samples']} designs landed in {name}")
+    ctx.say(f"  round {r}: the DOE of the study's {meta['n_samples']} designs in {name}")
     run_doe(cfg, directory.path, int(meta["n_samples"]), [name], workers=ctx.workers, seed=int(meta["seed"]))
     fit = directory.fit_summary()
     try:
@@ -495,16 +500,16 @@ def _run_round(ctx: _Context, r: int, beta: float, design: Mapping[str, float], 
 # --- the stage -------------------------------------------------------------------------------------
 
 
-def _rounds(ctx: _Context, beta: float, start_design: Mapping[str, float], start_records: Sequence[Mapping],
-            inputs: dict) -> list[RobustRound]:
-    """SORA rounds until the design converges, or ``rounds`` COs and the analysis of the last
-    design; a round whose CO finds no verified design ends them too."""
+def _rounds(ctx: _Context, beta: float, p_design: float, start_design: Mapping[str, float],
+            start_mc: Mapping, start_records: Sequence[Mapping], inputs: dict) -> list[RobustRound]:
+    """SORA rounds (module docstring, steps 3-5) until a design converges and its check Monte
+    Carlo agrees, or ``rounds`` COs and the analysis of the last design; a round whose CO finds no
+    verified design ends them too."""
     rounds: list[RobustRound] = []
-    design, records, previous, conditions = dict(start_design), list(start_records), [], {}
-    for r in range(1, ctx.robust.rounds + 2):
-        last = r == ctx.robust.rounds + 1
-        ctx.say(f"robust round {r}" + (" (the analysis of the last design)" if last else
-                                      f" of at most {ctx.robust.rounds} (beta {beta:.3f})"))
+    design, check, records, previous, conditions = dict(start_design), dict(start_mc), list(start_records), [], {}
+    for r in itertools.count(1):
+        last = sum(1 for x in rounds if x.all_conditions) >= ctx.robust.rounds
+        ctx.say(f"robust round {r}" + (" (the analysis of the last design)" if last else f" (beta {beta:.3f})"))
         round_inputs = {**inputs, "round": r, "beta": beta, "start": design, "conditions": conditions,
                         "previous": [p["u"] for p in previous], "analysis_only": last}
         name = f"{ROBUST_DIR}/round{r}.json"
@@ -517,12 +522,47 @@ def _rounds(ctx: _Context, beta: float, start_design: Mapping[str, float], start
             result.inputs = jsonable(round_inputs)
             ctx.study.write(name, result)
         rounds.append(result)
-        if result.converged or result.design is None or last:
+        if result.converged:
+            raised = calibrated_beta(beta, p_design, check, ctx.target)
+            if raised is None or last or raised > BETA_MAX:
+                break
+            ctx.say(f"  round {r}: converged, but its Monte Carlo fails {check['failures']} of "
+                    f"{check['samples']} landings: FORM's index is optimistic here; beta {beta:.3f} -> {raised:.3f}")
+            beta = raised
+            continue
+        if result.design is None or last:
             break
-        design, previous = result.design, result.mpps
+        design, check, previous = result.design, result.montecarlo, result.mpps
         conditions = {**conditions, **result.conditions}
         records = _records(ctx, ctx.store_name(f"round{r}/check", design)) or records
     return rounds
+
+
+#: The reliability index does not grow past this (P(fail) 1e-9 by FORM): a design that still
+#: fails there has a failure the searches do not find, and the rounds stop.
+BETA_MAX = 6.0
+
+
+def calibrated_beta(beta: float, p_design: float, check: Mapping, target: float) -> float | None:
+    """The index a converged design's rounds go on with when its own Monte Carlo (``check``: the
+    rounds' seed) says FORM was optimistic (module docstring, step 5), else None.
+
+    The check fails the design when it would fail the acceptance rule itself: its sequential rule
+    said "fails", or it has more failures than :func:`~rlv_mujoco.robust.stats.acceptance_count`
+    allows in as many landings. FORM's P(fail) Phi(-beta) is then off by the measured factor
+    c = p_hat / Phi(-beta) (several failure regions: the four legs' symmetric copies of one, a
+    curved limit state); taking c as a property of the vehicle, the index that gives P(fail)
+    p_design is Phi^-1(1 - p_design / c), at least 0.1 more."""
+    from scipy.stats import norm
+
+    from .robust.stats import acceptance_count
+
+    failures, samples = int(check["failures"]), int(check["samples"])
+    allowed = acceptance_count(target, samples) if samples >= 1 else -1
+    if check.get("verdict") != "fails" and failures <= max(allowed, 0):
+        return None
+    p_hat = max(failures, 1) / samples
+    return float(max(beta + 0.1, norm.isf(p_design * norm.sf(beta) / p_hat)))
 
 
 def _final(rounds: Sequence[RobustRound]) -> int:
@@ -618,7 +658,7 @@ def _stage(ctx: _Context, beta: float, p_design: float, start: OptimizeStudy, in
     start_mc = _side_by_side(ctx, "montecarlo_start", start.chosen.design)
     ctx.say(f"robust rounds design for P(fail) {100 * p_design:.3f} % (beta {beta:.3f}), so that "
             f"{ctx.robust.acceptance_samples} fresh landings accept it with probability {ctx.robust.power:g}")
-    rounds = _rounds(ctx, beta, start.chosen.design, start_mc.records, inputs)
+    rounds = _rounds(ctx, beta, p_design, start.chosen.design, start_mc.to_dict(), start_mc.records, inputs)
     final_round = _final(rounds)
     label = f"{ctx.robust.algorithm.upper()}"
     if final_round:

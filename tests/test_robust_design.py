@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from rlv_mujoco.cli import app
 from rlv_mujoco.robust_design import (ROBUST_QUICK, ROBUST_SUMMARY, RobustSettings, RobustStudy, _conditions,
-                                      comparison_rows, design_index)
+                                      calibrated_beta, comparison_rows, design_index)
 from rlv_mujoco.study import StudyDir
 
 runner = CliRunner()
@@ -121,3 +121,20 @@ def test_conditions_keep_the_broken_points_beyond_the_tolerance_one_per_neighbou
     for name, value in bad:
         with pytest.raises(Exception, match=f"robust.{name}"):
             RobustSettings(**{name: value})
+
+
+def test_a_converged_design_that_its_monte_carlo_fails_raises_beta_by_the_measured_factor():
+    from scipy.stats import norm
+
+    beta, p = design_index(0.0027, RobustSettings())  # 3.344, 0.041 %
+    # 1 failure in 2000 passes the acceptance rule itself: no raise
+    assert calibrated_beta(beta, p, {"failures": 1, "samples": 2000, "verdict": "undecided"}, 0.0027) is None
+    # 3 in 2000: FORM's 0.041 % was off by c = 0.15 % / 0.041 % = 3.64; Phi(-beta') = p / c
+    raised = calibrated_beta(beta, p, {"failures": 3, "samples": 2000, "verdict": "undecided"}, 0.0027)
+    assert norm.sf(raised) == pytest.approx(p * p / 0.0015, rel=1e-9) and raised == pytest.approx(3.69, abs=0.01)
+    # stopped early by the sequential rule: a failing verdict raises whatever the count says
+    early = calibrated_beta(beta, p, {"failures": 9, "samples": 250, "verdict": "fails"}, 0.0027)
+    assert norm.sf(early) == pytest.approx(p * p / (9 / 250), rel=1e-9)
+    # a factor near 1 still moves beta by at least 0.1
+    assert calibrated_beta(3.0, 0.0012, {"failures": 3, "samples": 2000, "verdict": "undecided"}, 0.0027) == \
+        pytest.approx(3.1)
