@@ -620,8 +620,8 @@ def plot_robust_rounds(rounds: Sequence[Mapping[str, Any]], path, *, baseline: f
     shown = [row for row in rounds if row.get("a_max") is not None]
     top.plot([r["round"] for r in shown], [r["a_max"] for r in shown], "o-", color="tab:blue")
     for row in shown:
-        top.annotate(f"{row['a_max']:.2f}", (row["round"], row["a_max"]), textcoords="offset points",
-                     xytext=(6, 4), fontsize=8)
+        text = f"{row['a_max']:.2f}" + (f" (beta {row['beta']:.2f})" if row.get("beta") is not None else "")
+        top.annotate(text, (row["round"], row["a_max"]), textcoords="offset points", xytext=(6, 4), fontsize=8)
     top.axhline(baseline, color="0.3", ls="--", lw=1, label=f"baseline {baseline:.2f}")
     top.set_ylabel("a_max in cond1 (m/s²)")
     top.legend(fontsize=8)
@@ -909,8 +909,8 @@ def _round_row(rnd) -> list[str]:
             _mc_text(rnd.montecarlo)]
 
 
-def _interval_row(round_: int, a_max: float | None, mc: Mapping | None) -> dict:
-    row = {"round": round_, "a_max": a_max, "p_fail": None}
+def _interval_row(round_: int, a_max: float | None, mc: Mapping | None, beta: float | None = None) -> dict:
+    row = {"round": round_, "a_max": a_max, "p_fail": None, "beta": beta}
     if mc is not None:
         row.update(p_fail=mc["p_fail"], low=mc["p_fail_low"], high=mc["p_fail_high"], samples=mc["samples"],
                    failures=mc["failures"], meets=mc["meets_target"])
@@ -922,7 +922,7 @@ def robust_figures(directory, result, montecarlos: Mapping[str, Any]) -> dict[st
     design in ``montecarlos`` (label -> MonteCarloResult with its landings)."""
     directory = Path(directory)
     rows = [_interval_row(0, result.start.landings["cond1"]["a_max"], result.start.montecarlo)]
-    rows += [_interval_row(r.round, r.a_max, r.montecarlo) for r in result.rounds if r.candidate is not None]
+    rows += [_interval_row(r.round, r.a_max, r.montecarlo, r.beta) for r in result.rounds if r.candidate is not None]
     out = {"rounds": str(plot_robust_rounds(
         rows, directory / ROBUST_FIGURES["rounds"], baseline=result.baseline.landings["cond1"]["a_max"],
         target=result.target, design_probability=result.design_probability,
