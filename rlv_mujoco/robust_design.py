@@ -9,9 +9,9 @@ critical depends on the design. This stage finds designs minimising the paper's 
 1. The design index. A design is accepted by a Monte Carlo of ``acceptance_samples`` fresh
    landings whose one-sided 95 % bound meets the target; a design whose true P(fail) is the target
    itself passes that only 5 % of the time. So the rounds design for the smaller P(fail) that passes
-   it with probability ``power`` (:func:`rlv_mujoco.robust.stats.design_probability`: 0.041 % for
-   2000 landings, power 0.8 and a 0.27 % target), i.e. the reliability index beta = Phi^-1(1 - p_d)
-   (3.34), unless ``beta`` is given.
+   it with probability ``power`` (:func:`rlv_mujoco.robust.stats.design_probability`: 0.098 % for
+   4000 landings, power 0.8 and a 0.27 % target), i.e. the reliability index beta = Phi^-1(1 - p_d)
+   (3.10), unless ``beta`` is given.
 2. Start from the two-condition optimum (the study's verified AMGA design) and its Monte Carlo.
 3. Round r: the reliability analysis of the current design: for each requirement its Monte Carlo
    comes near, the most probable failure point on the ball ||u|| <= beta of the dispersion's
@@ -81,9 +81,10 @@ class RobustSettings:
     beta: float | None = None
     power: float = 0.8
     converged_margin: float = 0.005
-    check_samples: int = 2000
+    check_samples: int = 4000
     check_seed: int = 1
-    acceptance_samples: int = 2000
+    compare_samples: int = 2000
+    acceptance_samples: int = 4000
     acceptance_seed: int = 2
     mpp_explore: int = 64
     mpp_maxiter: int = 12
@@ -92,7 +93,7 @@ class RobustSettings:
     algorithm: str = "amga"
 
     def __post_init__(self):
-        for name in ("rounds", "check_samples", "acceptance_samples", "mpp_maxiter"):
+        for name in ("rounds", "check_samples", "compare_samples", "acceptance_samples", "mpp_maxiter"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise RlvError(f"robust.{name}: must be a whole number >= 1, got {value!r}")
@@ -109,7 +110,8 @@ class RobustSettings:
 
 
 ROBUST_FULL = RobustSettings()
-ROBUST_QUICK = RobustSettings(rounds=1, check_samples=100, acceptance_samples=200, mpp_explore=8, mpp_maxiter=4)
+ROBUST_QUICK = RobustSettings(rounds=1, check_samples=100, compare_samples=200, acceptance_samples=200, mpp_explore=8,
+                              mpp_maxiter=4)
 
 
 # --- typed results ---------------------------------------------------------------------------------
@@ -625,9 +627,9 @@ def design_index(target: float, robust: RobustSettings) -> tuple[float, float]:
 
 
 def _side_by_side(ctx: _Context, prefix: str, design: Mapping[str, float]):
-    """The Monte Carlo of the baseline or the two-condition optimum: the acceptance size on the
+    """The Monte Carlo of the baseline or the two-condition optimum: ``compare_samples`` on the
     rounds' seed (the final design's acceptance landings stay unseen by the rounds)."""
-    return ctx.montecarlo(prefix, design, ctx.robust.acceptance_samples, ctx.robust.check_seed, sequential=False)
+    return ctx.montecarlo(prefix, design, ctx.robust.compare_samples, ctx.robust.check_seed, sequential=False)
 
 
 def _acceptance(ctx: _Context, design: Mapping[str, float]):

@@ -94,9 +94,11 @@ def test_design_index_gives_the_acceptance_its_power():
     from scipy.stats import binom, norm
 
     beta, p = design_index(0.0027, RobustSettings())
-    # 2000 fresh landings accept with at most 1 failure; designed so that happens 80 % of the time
-    assert binom.cdf(1, 2000, p) == pytest.approx(0.8, rel=1e-9) and beta == pytest.approx(norm.isf(p))
-    assert beta == pytest.approx(3.344, abs=1e-3)
+    # 4000 fresh landings accept with at most 5 failures; designed so that happens 80 % of the time
+    assert binom.cdf(5, 4000, p) == pytest.approx(0.8, rel=1e-9) and beta == pytest.approx(norm.isf(p))
+    assert beta == pytest.approx(3.097, abs=1e-3)
+    beta, p = design_index(0.0027, RobustSettings(acceptance_samples=2000))  # at most 1 failure
+    assert binom.cdf(1, 2000, p) == pytest.approx(0.8, rel=1e-9) and beta == pytest.approx(3.344, abs=1e-3)
     assert design_index(0.0027, RobustSettings(beta=3.0)) == (3.0, pytest.approx(norm.sf(3.0)))
     assert design_index(0.0027, ROBUST_QUICK)[0] == pytest.approx(norm.isf(0.0027))
 
@@ -126,7 +128,7 @@ def test_conditions_keep_the_broken_points_beyond_the_tolerance_one_per_neighbou
 def test_a_converged_design_that_its_monte_carlo_fails_raises_beta_by_the_measured_factor():
     from scipy.stats import norm
 
-    beta, p = design_index(0.0027, RobustSettings())  # 3.344, 0.041 %
+    beta, p = design_index(0.0027, RobustSettings(acceptance_samples=2000))  # 3.344, 0.041 %
     # 1 failure in 2000 passes the acceptance rule itself: no raise
     assert calibrated_beta(beta, p, {"failures": 1, "samples": 2000, "verdict": "undecided"}, 0.0027) is None
     # 3 in 2000: FORM's 0.041 % was off by c = 0.15 % / 0.041 % = 3.64; Phi(-beta') = p / c
