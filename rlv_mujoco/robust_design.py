@@ -85,7 +85,7 @@ class RobustSettings:
     check_seed: int = 1
     compare_samples: int = 2000
     acceptance_samples: int = 4000
-    acceptance_seed: int = 2
+    acceptance_seed: int = 3
     mpp_explore: int = 64
     mpp_maxiter: int = 12
     search_margin: float = 0.5

@@ -65,7 +65,7 @@ def test_the_monte_carlos_judge_every_design(robust_study):
     assert len(rows) == 3 and rows[2]["label"] == result.final.label
     # 200 landings cannot show 0.27 % (1,109 at least): the final design is judged and refused
     assert not result.accepted and result.robust is None
-    assert result.final.montecarlo["samples"] == 200 and result.final.montecarlo["seed"] == 2
+    assert result.final.montecarlo["samples"] == 200 and result.final.montecarlo["seed"] == 3
     if result.final_round:
         assert result.final.design == result.rounds[result.final_round - 1].design
     rnd = result.rounds[0]
