@@ -352,7 +352,8 @@ def _condition_surrogates(ctx: _Context, r: int, name: str, table: Mapping) -> t
 
     cfg = with_overrides(ctx.cfg, {f"conditions.{name}": dict(table)})
     meta = ctx.study.doe_meta()
-    directory = StudyDir(ctx.root / f"round{r}" / name)
+    # named by the condition's digest too: a rerun at another beta finds its points elsewhere
+    directory = StudyDir(ctx.root / f"round{r}" / f"{name}_{digest(dict(table))[:8]}")
     ctx.say(f"  round {r}: the DOE of the study's {meta['n_samples']} designs in {name}")
     run_doe(cfg, directory.path, int(meta["n_samples"]), [name], workers=ctx.workers, seed=int(meta["seed"]))
     fit = directory.fit_summary()

@@ -48,7 +48,7 @@ def test_the_round_adds_its_conditions_as_subjects_and_lands_in_them(robust_stud
         assert sum(u * u for u in point["u"]) <= rnd.beta ** 2 * (1 + 1e-6)
         assert table["v_vertical"] == pytest.approx(point["condition"]["v_vertical"])
         # its own DOE of the study's plan, and the candidate's real landing in it
-        assert (out / "robust" / "round1" / name / "doe.sqlite").is_file()
+        (store,) = (out / "robust" / "round1").glob(f"{name}_*/doe.sqlite")
         if rnd.candidate is not None:
             assert name in rnd.candidate["landings"] and f"{name}.s_max" in rnd.candidate["checks"]
 
