@@ -65,7 +65,7 @@ def main() -> None:
     args = parser.parse_args()
 
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    rows, walls, resumes, cpus = [], [], [], []
+    rows, walls, resumes, cpus, failures = [], [], [], [], []
     with tempfile.TemporaryDirectory(prefix="rlv-mc-bench-") as tmp:
         for i in range(args.runs):
             out = Path(tmp) / f"run{i}"
@@ -76,11 +76,17 @@ def main() -> None:
             walls.append(wall)
             resumes.append(resume)
             cpus.append(landing_cpu)
+            failures.append(result["failures"])
             rows.append(f"| {i + 1} | {load} | {wall:.1f} | {args.samples / wall:.1f} | "
                         f"{1e3 * landing_wall / args.samples:.1f} | {1e3 * landing_cpu / args.samples:.1f} | "
                         f"{resume:.1f} | {result['failures']} | {100 * result['p_fail']:.2f} % |")
             print(rows[-1], flush=True)
+    load_after = _load()
     median = statistics.median(walls)
+    # the sampler is prefix-stable and the landings deterministic: every run must find the same
+    same = (f"Every run drew the same landings (seed 0) and found the same failures ({failures[0]}), as the "
+            "prefix-stable sampler and deterministic landings require." if len(set(failures)) == 1 else
+            f"The runs found DIFFERENT failure counts ({failures}) for the same landings: a bug.")
     # what idle cores would take: the landings' CPU shared by the workers, plus the fixed cost
     # (interpreter, spawn, statistics) that a rerun on a finished DIR shows
     idle = statistics.median(cpus) / args.workers + statistics.median(resumes)
@@ -103,9 +109,8 @@ def main() -> None:
         "spend on them; a wall time per landing well above its CPU time is the other jobs' share of the cores. "
         f"Median rerun on a finished DIR: {statistics.median(resumes):.1f} s. So on {args.workers} idle cores "
         f"the run would take about {idle:.0f} s (an estimate from CPU time, not a measured wall time: "
-        f"{'under' if idle < 60 else 'over'} the 60 s target). Every run drew the same "
-        "landings (seed 0) and found the same failures, as the prefix-stable sampler and deterministic "
-        "landings require.", "",
+        f"{'under' if idle < 60 else 'over'} the 60 s target). Load average after the last run: "
+        f"{load_after}. {same}", "",
     ]
     RESULTS.write_text("\n".join(lines))
     print(f"written {RESULTS}")
