@@ -49,7 +49,9 @@ MAIN_CORNER_DIMENSIONS = ("v_vertical", "v_horizontal", "slope_deg", "pitch_deg"
 # How each response ranks: True = larger is more critical (the response registry).
 RANKINGS: dict[str, bool] = ranked()
 RUN_KEYS = response_keys()
-OPTIONAL_RUN_KEYS = ("outcome",)  # kept in a run's record when the landing result has them
+# kept in a run's record when the landing result has them; sim_time shows a landing the settle
+# check extended past its duration (the Monte Carlo store has a column for it)
+OPTIONAL_RUN_KEYS = ("outcome", "sim_time")
 _RUN_CONDITION = "sweep_run"  # the name a run's condition is injected under in its worker
 
 
@@ -169,8 +171,9 @@ def run_conditions(
     input order.
 
     A record is the condition dict plus the responses (a_max, t_a_max, f_max, t_f_max, s_max,
-    t_s_max, c_min, t_c_min, tilt_max_deg, stable, energy_error), ``legs`` and ``error`` (None,
-    or why the run failed; its responses are then None).
+    t_s_max, c_min, t_c_min, tilt_max_deg, stable, energy_error), ``legs``, ``sim_time`` (the
+    simulated seconds, absent if it raised) and ``error`` (None, or why the run failed; its
+    responses are then None).
     """
     check_workers(workers)
     conditions = [dict(c) for c in conditions]

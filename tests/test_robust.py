@@ -367,6 +367,8 @@ def test_real_landings_are_the_same_for_the_same_seed(reference_cfg, tmp_path):
     keys = ("sample",) + CONDITION_DIMENSIONS + ("s_max", "c_min", "a_max", "tilt_max_deg", "stable")
     assert [[r[k] for k in keys] for r in a.records] == [[r[k] for k in keys] for r in b.records]
     assert all(r["status"] == "ok" and 0.01 < r["s_max"] < 0.25 for r in a.records)
+    # the store keeps what was simulated: the duration, or more when the settle check extended it
+    assert all(r["sim_time"] >= 0.3 - 1e-9 for r in a.records)
 
 
 # --- kill -9 during `rlv montecarlo` -----------------------------------------------------------
