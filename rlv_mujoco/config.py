@@ -125,7 +125,8 @@ class Damper:
                       "the stored-energy formula divides by gamma - 1).")
     p_atm: float = _f("Pa", "[0, 2e5]", "Ambient pressure on the other side of the piston (0 in vacuum).")
     oil_area: float = _f("m^2", "(0, 2]", "Area that pushes oil through the orifice.")
-    orifice_comp: float = _f("m^2", "(0, 1]", "Orifice area in compression (stroke rate >= 0).")
+    orifice_comp: float = _f("m^2", "(0, 1]", "Orifice area in compression (stroke rate >= 0); unused with "
+                                "orifice_profile (a metering pin).")
     orifice_ext: float = _f("m^2", "(0, 1]", "Orifice area in extension (stroke rate < 0).")
     cd: float = _f("", "(0, 1]", "Discharge (contraction) coefficient of the orifice.")
     rho: float = _f("kg/m^3", "[100, 2e4]", "Oil density.")
@@ -138,6 +139,12 @@ class Damper:
     stroke_limit: float = _f("m", "(0, 20]", "Stroke at which the piston bottoms on the envelope.")
     stop_stiffness: float = _f("N/m", "[1e3, 1e13]", "Stiffness of the piston/envelope stops at both ends of the "
                                "stroke (the lock below stroke 0, bottoming past stroke_limit).")
+    orifice_profile: tuple[tuple[float, float], ...] | None = _f(
+        "m, m^2", "(0, 1]", "A metering pin: the compression orifice area as a function of stroke, "
+        "[[S_0, A_0], [S_1, A_1], ...], at least two points, strokes in m from 0 to stroke_limit and strictly "
+        "increasing, areas in m^2; piecewise linear through the points, constant past the ends. It replaces "
+        "orifice_comp (which is then unused). The area A_k of point k (from 0) is the design variable "
+        "orifice_area_k.", default=None)
 
 
 @dataclass(frozen=True)
@@ -359,12 +366,17 @@ class KeyDoc:
     doc: str
 
 
+_PAIRS = "tuple[tuple[float, float]"  # the annotation of a list of [x, y] points (orifice_profile)
+
+
 def _value_kind(f: dataclasses.Field) -> str:
     annotation = str(f.type)
     kinds = {"float": "number", "float | None": "number", "int": "whole number", "str": "string",
              "str | None": "string", "bool": "true or false"}
     if annotation in kinds:
         return kinds[annotation]
+    if annotation.startswith(_PAIRS):
+        return "list of [stroke, area] pairs"
     if annotation.startswith("tuple") and "..." in annotation:
         return "list of numbers"
     if annotation.startswith("tuple"):
@@ -376,6 +388,8 @@ def _allowed(f: dataclasses.Field) -> str:
     if f.metadata["choices"]:
         return "one of " + ", ".join(f'"{choice}"' for choice in f.metadata["choices"])
     text = str(f.metadata["range"])
+    if "pairs" in _value_kind(f):
+        return f"strokes [0, stroke_limit], increasing; areas each {text}"
     if _value_kind(f) in ("string", "true or false"):
         return "any" if text == "any" else text
     return f"each {text}" if "numbers" in _value_kind(f) and text != "any" else text
@@ -442,8 +456,10 @@ def _design_space_keys() -> list[KeyDoc]:
         allowed="low < high, both in the field's range",
         doc="Bounds of one design variable. NAME is a hard-point coordinate a_x, a_y, a_z, b_x, b_y, c_x, c_y "
             "(leg.a[0] ...), a number field of a section by its name (p0, orifice_comp, lower_mass, ...) or "
-            "written section.field (\"damper.p0\", in quotes), each named once. A DOE also checks that each "
-            "bound, set alone, passes the checks across fields (a p0 below p_atm would fail samples).",
+            "written section.field (\"damper.p0\", in quotes), or orifice_area_k: the area A_k of "
+            "damper.orifice_profile's point k, counted from 0 (its stroke S_k stays fixed); each named once. A DOE "
+            "also checks that each bound, set alone, passes the checks across fields (a p0 below p_atm would fail "
+            "samples).",
     )]
 
 
@@ -509,6 +525,7 @@ _HARD_POINT_AXES = {"x": 0, "y": 1, "z": 2}
 
 # Hard-point coordinates that cannot vary: b and c lie in the leg plane (z = 0).
 _FIXED_COORDINATES = ("b_z", "c_z")
+PROFILE_AREA_PREFIX = "orifice_area_"  # orifice_area_k: the area of damper.orifice_profile's point k
 
 
 def _section_field(section: str, key: str) -> dataclasses.Field | None:
@@ -516,18 +533,23 @@ def _section_field(section: str, key: str) -> dataclasses.Field | None:
     return next((f for f in dataclasses.fields(cls) if f.name == key), None) if cls else None
 
 
-def design_variable_path(name: str) -> tuple[str, str, int | None]:
-    """Where a design variable lives: ``a_x`` -> (leg, a, 0); ``p0`` -> (damper, p0, None).
+def design_variable_path(name: str) -> tuple[str, str, int | tuple[int, int] | None]:
+    """Where a design variable lives: ``a_x`` -> (leg, a, 0); ``p0`` -> (damper, p0, None);
+    ``orifice_area_2`` -> (damper, orifice_profile, (2, 1)): point 2's area.
 
     Hard-point coordinates are ``{a,b,c}_{x,y,z}`` (except b_z and c_z, fixed in the leg plane);
-    any other name is a numeric scalar field of one of the sections (``p0``, ``orifice_comp``,
-    ``lower_mass``...) or a dotted ``section.field``. Anything else is a ConfigError.
+    a profile area is ``orifice_area_k``; any other name is a numeric scalar field of one of the
+    sections (``p0``, ``orifice_comp``, ``lower_mass``...) or a dotted ``section.field``.
+    Anything else is a ConfigError.
     """
     where = f"design_space.{name}"
     if name in _FIXED_COORDINATES:
         raise ConfigError(f"{where}: b and c lie in the leg plane (z = 0), so {name} cannot vary")
     if len(name) == 3 and name[0] in "abc" and name[1] == "_" and name[2] in _HARD_POINT_AXES:
         return "leg", name[0], _HARD_POINT_AXES[name[2]]
+    point = name[len(PROFILE_AREA_PREFIX):]
+    if name.startswith(PROFILE_AREA_PREFIX) and point.isdigit() and str(int(point)) == point:
+        return "damper", "orifice_profile", (int(point), 1)
     if "." in name:
         section, key = name.split(".", 1)
         if section not in SECTIONS:
@@ -536,7 +558,7 @@ def design_variable_path(name: str) -> tuple[str, str, int | None]:
         section = next((sec for sec, cls in SECTIONS.items()
                         if name in {f.name for f in dataclasses.fields(cls)}), None)
         if section is None:
-            raise ConfigError(f"{where}: not a design variable (use a_x..c_y or a field name like p0)")
+            raise ConfigError(f"{where}: not a design variable (use a_x..c_y, orifice_area_k or a field name like p0)")
         key = name
     f = _section_field(section, key)
     if f is None:
@@ -547,6 +569,18 @@ def design_variable_path(name: str) -> tuple[str, str, int | None]:
         hint = f" (vary one coordinate: {key}_x, {key}_y...)" if section == "leg" and key in "abc" else ""
         raise ConfigError(f"{where}: {section}.{key} is {what}, not a design variable{hint}")
     return section, key, None
+
+
+def _profile_point(tree: Mapping[str, Any], name: str, point: int) -> list:
+    """The [stroke, area] list of the profile point a design variable names; ConfigError if the
+    config has no such point."""
+    profile = tree.get("damper", {}).get("orifice_profile")
+    if not isinstance(profile, list):
+        raise ConfigError(f"design_space.{name}: needs damper.orifice_profile (the metering pin it varies)")
+    if point >= len(profile) or not isinstance(profile[point], list):
+        raise ConfigError(f"design_space.{name}: damper.orifice_profile has {len(profile)} points "
+                          f"({PROFILE_AREA_PREFIX}0 .. {PROFILE_AREA_PREFIX}{len(profile) - 1})")
+    return profile[point]
 
 
 # --- loading ---------------------------------------------------------------------------------
@@ -633,6 +667,8 @@ def apply_design(cfg: Config, design: Mapping[str, float]) -> Config:
         section, key, index = design_variable_path(name)
         if index is None:
             tree.setdefault(section, {})[key] = float(value)
+        elif isinstance(index, tuple):  # a profile point's area (the deep copy owns the lists)
+            _profile_point(tree, name, index[0])[index[1]] = float(value)
         else:
             vec = list(tree[section][key])
             vec[index] = float(value)
@@ -646,6 +682,9 @@ def design_vector(cfg: Config, names: list[str] | None = None) -> dict[str, floa
     out = {}
     for name in names if names is not None else list(cfg.design_space):
         section, key, index = design_variable_path(name)
+        if isinstance(index, tuple):
+            out[name] = float(_profile_point(cfg.raw, name, index[0])[index[1]])
+            continue
         value = cfg.raw[section][key]
         out[name] = float(value if index is None else value[index])
     return out
@@ -711,6 +750,8 @@ def _convert(where: str, value: Any, f: dataclasses.Field) -> Any:
         number = _number(where, value)
         _check(where, number, f)
         return number
+    if annotation.startswith(_PAIRS):
+        return _points(where, value, f)
     if annotation.startswith("tuple"):
         items = _sequence(value)  # a list in TOML; a tuple or an array from Python
         if items is None:
@@ -724,6 +765,29 @@ def _convert(where: str, value: Any, f: dataclasses.Field) -> Any:
             _check(f"{where}[{i}]", number, f)
         return numbers
     raise TypeError(f"unhandled field type {annotation}")  # a bug in the declarations, not user input
+
+
+def _points(where: str, value: Any, f: dataclasses.Field) -> tuple[tuple[float, float], ...]:
+    """A list of at least two [x, y] points, x (from 0) strictly increasing, y in the field's range
+    (the metering pin's [stroke, area] points; the stroke's upper limit is a cross-check)."""
+    items = _sequence(value)  # a list in TOML; a tuple or an array from Python
+    if items is None or len(items) < 2:
+        raise ConfigError(f"{where}: expected a list of at least two [stroke, area] points, got {value!r}")
+    points = []
+    for i, item in enumerate(items):
+        point = _sequence(item)
+        if point is None or len(point) != 2:
+            raise ConfigError(f"{where}[{i}]: expected [stroke, area], got {item!r}")
+        x, y = (_number(f"{where}[{i}][{j}]", v) for j, v in enumerate(point))
+        if x < 0.0:
+            raise ConfigError(f"{where}[{i}][0]: a stroke must be >= 0 m, got {format_number(x)}")
+        if points and not x > points[-1][0]:
+            raise ConfigError(f"{where}[{i}][0]: strokes must be strictly increasing, got "
+                              f"{format_number(x)} after {format_number(points[-1][0])}")
+        if y not in f.metadata["range"]:  # the range is the area's ("m, m^2" is the pair's unit)
+            raise ConfigError(f"{where}[{i}][1]: {f.metadata['range'].describe()} m^2, got {format_number(y)}")
+        points.append((x, y))
+    return tuple(points)
 
 
 def _section(name: str, cls: type, table: Any, *, partial_ok: bool = False) -> Any:
@@ -794,6 +858,17 @@ def _build(tree: dict) -> Config:
         physics=physics,
         **sections,
     )
+
+
+def check_design_space_used(cfg: Config) -> None:
+    """Refuse a design variable the landing does not use (a DOE would waste a dimension on it):
+    orifice_comp with a metering pin (damper.orifice_profile) in its place."""
+    if cfg.damper.orifice_profile is None:
+        return
+    for name in cfg.design_space:
+        if design_variable_path(name)[:2] == ("damper", "orifice_comp"):
+            raise ConfigError(f"design_space.{name}: unused with damper.orifice_profile (vary the "
+                              f"profile's areas, {PROFILE_AREA_PREFIX}0 ...)")
 
 
 def check_within_condition(where: str, name: str, low: float, high: float) -> None:
@@ -875,6 +950,13 @@ def _design_space(tree: dict) -> dict[str, tuple[float, float]]:
                     _convert(f"{section}.{key}", value, _section_field(section, key))
                 except ConfigError as exc:
                     raise ConfigError(f"{where}: the {which} bound is out of range ({exc})") from None
+        elif isinstance(index, tuple):  # a pin's area: a point the profile has, each bound an area
+            _profile_point(tree, vname, index[0])
+            areas = _section_field(section, key).metadata["range"]
+            for which, value in (("low", lo), ("high", hi)):
+                if value not in areas:
+                    raise ConfigError(f"{where}: the {which} bound is out of range (an orifice area "
+                                      f"{areas.describe()} m^2, got {value:g})")
         design_space[vname] = (lo, hi)
         table[vname] = _plain(pair)
     return design_space
@@ -977,6 +1059,10 @@ def _cross_checks(s: dict) -> None:
         )
     if leg.c[0] <= v.radius:
         raise ConfigError(f"leg.c[0]: the footpad must lie outside the body radius {v.radius:g} m")
+    if d.orifice_profile is not None and d.orifice_profile[-1][0] > d.stroke_limit:
+        last = len(d.orifice_profile) - 1
+        raise ConfigError(f"damper.orifice_profile[{last}][0]: a stroke past damper.stroke_limit "
+                          f"({d.stroke_limit:g} m), got {format_number(d.orifice_profile[-1][0])}")
 
 
 def footpad_reach_message(lowest: float) -> str:

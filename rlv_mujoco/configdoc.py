@@ -81,11 +81,12 @@ def _unit(table: TableDecl, name: str, keys: Mapping[str, KeyDoc]) -> str:
         return keys[name].unit
     if table.top == "design_space":
         try:
-            section, key, _ = design_variable_path(name)
+            section, key, index = design_variable_path(name)
         except ConfigError:
             return ""
         fields = {f.name: f for f in dataclasses.fields(SECTIONS[section])} if section in SECTIONS else {}
-        return fields[key].metadata["unit"] if key in fields else ""
+        unit = fields[key].metadata["unit"] if key in fields else ""
+        return unit.split(", ")[index[1]] if isinstance(index, tuple) else unit  # a point's coordinate
     return ""
 
 

@@ -9,6 +9,7 @@ nothing of MuJoCo. Compression positive: a positive strut force pushes A and C a
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -55,10 +56,21 @@ def air_force(stroke, d: Damper):
     return d.air_area * (d.p0 * (d.v0 / volume) ** d.gamma - d.p_atm)
 
 
-def oil_force(stroke_rate, d: Damper):
-    """Orifice damping, quadratic in the stroke rate; the orifice switches on its sign."""
+def orifice_area(stroke, d: Damper):
+    """The compression orifice area at each stroke: orifice_comp, or with a metering pin
+    (``orifice_profile``) piecewise linear through its points and constant past the ends."""
+    stroke = np.asarray(stroke, float)
+    if d.orifice_profile is None:
+        return np.full(stroke.shape, d.orifice_comp)
+    strokes, areas = np.array(d.orifice_profile).T
+    return np.interp(stroke, strokes, areas)
+
+
+def oil_force(stroke, stroke_rate, d: Damper):
+    """Orifice damping, quadratic in the stroke rate; the orifice switches on its sign (in
+    compression it is the pin's area at this stroke, see :func:`orifice_area`)."""
     rate = np.asarray(stroke_rate, float)
-    orifice = np.where(rate >= 0.0, d.orifice_comp, d.orifice_ext)
+    orifice = np.where(rate >= 0.0, orifice_area(stroke, d), d.orifice_ext)
     return d.rho * d.oil_area**3 * rate * np.abs(rate) / (2.0 * (d.cd * orifice) ** 2)
 
 
@@ -77,7 +89,7 @@ def stop_force(stroke, d: Damper):
 def damper_forces(stroke, stroke_rate, d: Damper) -> DamperForces:
     return DamperForces(
         air=air_force(stroke, d),
-        oil=oil_force(stroke_rate, d),
+        oil=oil_force(stroke, stroke_rate, d),
         seal=seal_force(stroke_rate, d),
         stop=stop_force(stroke, d),
     )
@@ -86,6 +98,30 @@ def damper_forces(stroke, stroke_rate, d: Damper) -> DamperForces:
 def damper_force(stroke, stroke_rate, d: Damper):
     """Total axial strut force (compression positive)."""
     return damper_forces(stroke, stroke_rate, d).total
+
+
+def shock_absorber_efficiency(stroke, force) -> float | None:
+    """eta = (integral of F dS over the compression stroke) / (F_max * S_max), for one strut's
+    stroke and axial force sampled in time order (docs/model.md, "Beyond the paper").
+
+    The compression stroke runs from the first sample to the first one at the largest stroke
+    S_max; a stroke below 0 (the strut on its lock) counts as 0, so the work is that of the stroke
+    proper, and F_max is the largest force up to S_max. The integral is trapezoidal in the
+    samples. 1 is a force at F_max all the way down; a fixed orifice gives about 0.7-0.8. None
+    when the strut never strokes past 0 (nothing to rate).
+    """
+    stroke = np.maximum(np.asarray(stroke, float), 0.0)
+    force = np.asarray(force, float)
+    if stroke.shape != force.shape or stroke.ndim != 1:
+        raise ValueError(f"stroke and force: expected two 1-D arrays of one shape, got {stroke.shape} and {force.shape}")
+    end = int(np.argmax(stroke)) + 1 if stroke.size else 0
+    if end == 0 or stroke[end - 1] <= 0.0:
+        return None
+    s, f = stroke[:end], force[:end]
+    if f.max() <= 0.0:
+        return None
+    work = float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(s)))
+    return work / (float(f.max()) * float(s[-1]))
 
 
 def lock_equilibrium_stroke(d: Damper) -> float:
@@ -209,15 +245,46 @@ def stick_slip_friction(bristle, slip_velocity, normal_force, mu_static: float, 
 # forms, which are themselves checked against hand-worked values.
 
 
+def oil_coefficient(numerator: float, cd: float, area: float) -> float:
+    """rho oil_area^3 / (2 (cd A)^2): the oil force per S'|S'| through an orifice of area A
+    (``numerator`` is rho * oil_area^3). ``**`` is libm's pow, as in native/laws.c's pin, so a pin
+    whose areas all equal orifice_comp gives the very same bits as orifice_comp."""
+    return numerator / (2.0 * (cd * area) ** 2)
+
+
 def damper_coefficients(d: Damper) -> dict[str, float]:
     """The damper law's derived constants, shared by the scalar law and the native one."""
+    numerator = d.rho * d.oil_area**3
     return {
         "min_volume": MIN_VOLUME_FRACTION * d.v0,
-        "oil_comp": d.rho * d.oil_area**3 / (2.0 * (d.cd * d.orifice_comp) ** 2),
-        "oil_ext": d.rho * d.oil_area**3 / (2.0 * (d.cd * d.orifice_ext) ** 2),
+        "oil_comp": oil_coefficient(numerator, d.cd, d.orifice_comp),
+        "oil_ext": oil_coefficient(numerator, d.cd, d.orifice_ext),
         "seal0": seal_breakout_force(d),
         "preload": d.air_area * (d.p0 - d.p_atm),
     }
+
+
+def scalar_orifice_coefficient(d: Damper):
+    """``coefficient(stroke)``: the compression oil coefficient through a metering pin's area at
+    this stroke (the interpolation of :func:`orifice_area`, for one float); None without a pin."""
+    if d.orifice_profile is None:
+        return None
+    strokes = [point[0] for point in d.orifice_profile]
+    areas = [point[1] for point in d.orifice_profile]
+    last, numerator, cd = len(strokes) - 1, d.rho * d.oil_area**3, d.cd
+    search = bisect.bisect_right
+
+    def coefficient(stroke: float) -> float:
+        j = search(strokes, stroke)  # strokes[j - 1] <= stroke < strokes[j]
+        if j == 0:
+            area = areas[0]
+        elif j > last:
+            area = areas[last]
+        else:
+            area = areas[j - 1] + (areas[j] - areas[j - 1]) * ((stroke - strokes[j - 1]) / (strokes[j] - strokes[j - 1]))
+        return oil_coefficient(numerator, cd, area)
+
+    return coefficient
 
 
 def scalar_damper_law(d: Damper):
@@ -227,9 +294,10 @@ def scalar_damper_law(d: Damper):
     min_volume, oil_comp, oil_ext = coefficients["min_volume"], coefficients["oil_comp"], coefficients["oil_ext"]
     seal0, seal_v, preload = coefficients["seal0"], d.seal_v, coefficients["preload"]
     limit, k_stop = d.stroke_limit, d.stop_stiffness
+    pin = scalar_orifice_coefficient(d)
     tanh = math.tanh
 
-    def law(stroke: float, rate: float) -> tuple[float, float]:
+    def law(stroke: float, rate: float) -> float:
         if stroke > 0.0:
             volume = v0 - area * stroke
             if volume < min_volume:
@@ -239,7 +307,11 @@ def scalar_damper_law(d: Damper):
                 force += k_stop * (stroke - limit)
         else:
             force = preload + k_stop * stroke
-        return force + (oil_comp if rate >= 0.0 else oil_ext) * rate * abs(rate) + seal0 * tanh(rate / seal_v)
+        if rate >= 0.0:
+            oil = oil_comp if pin is None else pin(stroke)
+        else:
+            oil = oil_ext
+        return force + oil * rate * abs(rate) + seal0 * tanh(rate / seal_v)
 
     return law
 

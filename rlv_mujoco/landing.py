@@ -98,6 +98,7 @@ class LandingResult:
     stable: bool              # did not tip (outcome != "tipped")
     outcome: str              # one of OUTCOMES
     energy_error: float
+    eta: float | None  # shock absorber efficiency of the leg that carries f_max (None: no stroke)
     legs: list[dict]
     wall_time: float
     sim_time: float           # simulated, s: the duration, or longer when the landing was extended
@@ -491,6 +492,13 @@ class _NativeState(ctypes.Structure):
     )
 
 
+class _NativePin(ctypes.Structure):
+    """Mirror of rlv_pin in native/laws.c: a metering pin's points (the arrays stay with the stepper)."""
+
+    _fields_ = [("points", ctypes.c_int), ("stroke", ctypes.c_void_p), ("area", ctypes.c_void_p),
+                ("numerator", ctypes.c_double), ("cd", ctypes.c_double), ("square", ctypes.c_double)]
+
+
 @functools.cache
 def _native_library():
     """The compiled laws (built by pip install from native/laws.c)."""
@@ -509,6 +517,8 @@ def _native_library():
     lib.rlv_act_bias.restype = ctypes.c_double
     lib.rlv_stick_energy.argtypes = [ctypes.POINTER(_NativeState)]
     lib.rlv_stick_energy.restype = ctypes.c_double
+    lib.rlv_bind_pin.argtypes = [ctypes.POINTER(_NativePin)]
+    lib.rlv_bind_pin.restype = None
     return lib
 
 
@@ -557,6 +567,11 @@ class _NativeStepper:
         for name, buffer in self.records.items():
             field_name = {"contact_force": "contact", "hard_points": "sites"}.get(name, name)
             setattr(s, "rec_" + field_name, buffer.ctypes.data)
+        self.pin = None
+        if d.orifice_profile is not None:
+            self.pin_points = np.ascontiguousarray(np.array(d.orifice_profile, float).T)  # kept alive here
+            self.pin = _NativePin(len(d.orifice_profile), self.pin_points[0].ctypes.data,
+                                  self.pin_points[1].ctypes.data, d.rho * d.oil_area**3, d.cd, 2.0)
 
     def _bind_ground(self, ground: GroundFrame) -> None:
         s = self.state
@@ -593,6 +608,7 @@ class _NativeStepper:
                 raise AssertionError(f"MjData.{name} is not a contiguous float64 array")
             setattr(s, "xfrc" if name == "xfrc_applied" else name, view.ctypes.data)
         self.lib.rlv_bind(ctypes.byref(s))
+        self.lib.rlv_bind_pin(None if self.pin is None else ctypes.byref(self.pin))
         self.control, self.act_bias = self.lib.rlv_control, self.lib.rlv_act_bias
 
     @property
@@ -880,6 +896,8 @@ def _result(cfg: Config, vm: VehicleModel, condition: str, rec, stepper, verdict
     clearance = _clearance(cfg, vm, rec["qpos"])
     tilt = tilt_deg(rec["qpos"])
     strut = rec["strut"]
+    leg_f, leg_s = strut.max(axis=0), stroke.max(axis=0)
+    leg_eta = [forces.shock_absorber_efficiency(stroke[:, i], strut[:, i]) for i in range(legs)]
     k_a = int(np.argmax(accel_mag))
     k_f = np.unravel_index(int(np.argmax(strut)), strut.shape)[0]
     k_s = np.unravel_index(int(np.argmax(stroke)), stroke.shape)[0]
@@ -899,7 +917,7 @@ def _result(cfg: Config, vm: VehicleModel, condition: str, rec, stepper, verdict
         condition=condition, a_max=float(accel_mag[k_a]), t_a_max=float(t[k_a]),
         f_max=float(strut[k_f].max()), t_f_max=float(t[k_f]), s_max=float(stroke[k_s].max()),
         t_s_max=float(t[k_s]), c_min=float(clearance[k_c]), t_c_min=float(t[k_c]), tilt_max_deg=tilt_max,
-        stable=stable, outcome=outcome, energy_error=energy_error,
-        legs=[{"f_max": float(f), "s_max": float(s)} for f, s in zip(strut.max(axis=0), stroke.max(axis=0))],
+        stable=stable, outcome=outcome, energy_error=energy_error, eta=leg_eta[int(np.argmax(leg_f))],
+        legs=[{"f_max": float(f), "s_max": float(s), "eta": eta} for f, s, eta in zip(leg_f, leg_s, leg_eta)],
         wall_time=wall_time, sim_time=round((n - 1) * timestep, 12), energy=energy, trajectory=trajectory,
     )

@@ -130,6 +130,9 @@ LANDING_RESPONSES: tuple[Response, ...] = (
     Response("stable", "", "stable (no tip-over)", sense="true"),
     Response("outcome", "", "verdict", text=True),  # settled, tipped or unsettled
     Response("energy_error", "", "energy budget error", scale=100.0, display_unit="%", digits=3),
+    # the integral of F dS to the peak stroke over F_max S_max (forces.shock_absorber_efficiency);
+    # the top value is the leg's that carries f_max, None for a strut that never strokes
+    Response("eta", "", "shock absorber efficiency", per_leg=True, digits=3),
 )
 
 #: The checked quantities of the kinematics discipline (rlv_mujoco.geometry).

@@ -13,7 +13,7 @@ runner = CliRunner()
 
 SIMULATE_KEYS = {
     "condition", "a_max", "t_a_max", "f_max", "t_f_max", "s_max", "t_s_max", "c_min", "t_c_min",
-    "tilt_max_deg", "stable", "outcome", "energy_error", "legs", "wall_time", "sim_time",
+    "tilt_max_deg", "stable", "outcome", "energy_error", "eta", "legs", "wall_time", "sim_time",
 }
 GEOMETRY_KEYS = {"alpha_deg", "l_max", "l_min", "l_stow", "sleeve_length", "retracted_length", "margin", "valid", "points"}
 
@@ -37,7 +37,7 @@ def test_simulate_json_to_stdout(reference_path):
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert SIMULATE_KEYS <= set(data)
-    assert len(data["legs"]) == 4 and set(data["legs"][0]) == {"f_max", "s_max"}
+    assert len(data["legs"]) == 4 and set(data["legs"][0]) == {"f_max", "s_max", "eta"}
     # 0.1 s after touchdown the struts still compress: the landing goes on, at most 4 times as long
     assert data["outcome"] == "unsettled" and data["sim_time"] == pytest.approx(0.4)
 

@@ -56,7 +56,8 @@ def _numeric_fields():
     out += [(f"conditions.cond1.{f.name}", f) for f in dataclasses.fields(Condition) if f.name != "pad_heights"]
     out.append(("conditions.droptest.pad_heights", next(f for f in dataclasses.fields(Condition) if f.name == "pad_heights")))
     out += [(f"ground.{f.name}", f) for f in dataclasses.fields(Ground) if f.name not in ("kind", "file")]
-    return [(key, f) for key, f in out if str(f.type) not in ("str", "str | None")]
+    # a list of [stroke, area] points (damper.orifice_profile) has its own test below
+    return [(key, f) for key, f in out if str(f.type) not in ("str", "str | None") and "tuple[tuple" not in str(f.type)]
 
 
 def _outside(f):
@@ -106,8 +107,21 @@ def test_reference_values_sit_inside_their_ranges(reference_cfg):
     for section, cls in SECTIONS.items():
         for f in dataclasses.fields(cls):
             values = getattr(getattr(reference_cfg, section), f.name)
+            if values is None:  # an optional field the reference leaves out
+                continue
             for value in values if isinstance(values, tuple) else (values,):
                 assert value in f.metadata["range"], f"{section}.{f.name}"
+
+
+def test_orifice_profile_area_range_is_enforced(reference_cfg):
+    """The range the page shows for the pin's areas is the one checked, at both ends."""
+    f = next(f for f in dataclasses.fields(SECTIONS["damper"]) if f.name == "orifice_profile")
+    assert "areas each (0, 1]" in reference_markdown()
+    for value in _outside(f):
+        raw = json.loads(json.dumps(dict(reference_cfg.raw)))
+        raw["damper"]["orifice_profile"] = [[0.0, 1e-4], [0.1, value]]
+        with pytest.raises(ConfigError, match=r"^damper\.orifice_profile\[1\]\[1\]: must be in \(0, 1\] m\^2"):
+            config_from_dict(raw)
 
 
 @pytest.mark.parametrize("override, field, shown", [

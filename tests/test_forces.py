@@ -24,10 +24,10 @@ def test_air_spring_hand_values(reference_cfg):
 def test_oil_damping_switches_orifice(reference_cfg):
     d = reference_cfg.damper
     # 850 * (7.854e-3)^3 / (2 (0.7 * 7.2e-5)^2) = 81 057 N at 1 m/s in compression
-    assert forces.oil_force(1.0, d) == pytest.approx(81057, rel=1e-4)
+    assert forces.oil_force(0.05, 1.0, d) == pytest.approx(81057, rel=1e-4)
     # extension through the smaller orifice 3e-5: 850 * (7.854e-3)^3 / (2 (0.7 * 3e-5)^2)
-    assert forces.oil_force(-1.0, d) == pytest.approx(-466890, rel=1e-4)
-    assert forces.oil_force(0.5, d) == pytest.approx(81057 / 4, rel=1e-4)  # quadratic
+    assert forces.oil_force(0.05, -1.0, d) == pytest.approx(-466890, rel=1e-4)
+    assert forces.oil_force(0.05, 0.5, d) == pytest.approx(81057 / 4, rel=1e-4)  # quadratic
 
 
 def test_seal_and_stops(reference_cfg):

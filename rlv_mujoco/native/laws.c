@@ -58,6 +58,39 @@ void rlv_bind(rlv_state *s) { state = s; }
 /* landing.py checks its ctypes mirror of rlv_state against this */
 size_t rlv_state_size(void) { return sizeof(rlv_state); }
 
+/* A metering pin (forces.scalar_orifice_coefficient): the compression orifice area piecewise
+ * linear in stroke through `points` points, constant past the ends. Bound beside rlv_state, NULL
+ * without a pin (the orifice is then orifice_comp, s->oil_comp). */
+typedef struct {
+    int points;
+    const double *stroke, *area;
+    double numerator, cd; /* rho * oil_area^3, discharge coefficient */
+    double square;        /* 2.0, read at run time: see compression_coefficient */
+} rlv_pin;
+
+static const rlv_pin *pin = NULL;
+
+void rlv_bind_pin(const rlv_pin *p) { pin = p; }
+
+static double compression_coefficient(const rlv_state *s, double stroke) {
+    if (pin == NULL) return s->oil_comp;
+    int lo = 0, hi = pin->points; /* bisect_right: stroke[lo - 1] <= stroke < stroke[lo] */
+    while (lo < hi) {
+        int mid = (lo + hi) / 2;
+        if (stroke < pin->stroke[mid]) hi = mid; else lo = mid + 1;
+    }
+    double area;
+    if (lo == 0) area = pin->area[0];
+    else if (lo >= pin->points) area = pin->area[pin->points - 1];
+    else area = pin->area[lo - 1] + (pin->area[lo] - pin->area[lo - 1])
+                * ((stroke - pin->stroke[lo - 1]) / (pin->stroke[lo] - pin->stroke[lo - 1]));
+    /* libm's pow, as Python's ** (which made oil_comp): with a constant exponent the compiler
+     * would write x * x, which differs from pow(x, 2) in the last bit for about one area in a
+     * thousand, and a pin of constant area would no longer give orifice_comp's landing exactly. */
+    double effective = pin->cd * area;
+    return pin->numerator / (2.0 * pow(effective, pin->square));
+}
+
 static double damper_force(const rlv_state *s, double stroke, double rate) {
     double force;
     if (stroke > 0.0) {
@@ -68,7 +101,7 @@ static double damper_force(const rlv_state *s, double stroke, double rate) {
     } else {
         force = s->preload + s->stop_stiffness * stroke;
     }
-    return force + (rate >= 0.0 ? s->oil_comp : s->oil_ext) * rate * fabs(rate)
+    return force + (rate >= 0.0 ? compression_coefficient(s, stroke) : s->oil_ext) * rate * fabs(rate)
            + s->seal0 * tanh(rate / s->seal_v);
 }
 
