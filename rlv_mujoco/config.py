@@ -965,7 +965,9 @@ def _design_space(tree: dict) -> dict[str, tuple[float, float]]:
 def check_design_bounds(cfg: Config) -> None:
     """A ConfigError if a bound of [design_space], set alone in ``cfg``, makes a config that
     fails a check across fields (a p0 below p_atm, a footpad inside the body): then a share of
-    a DOE's samples would fail for a reason found only in its store. Called before a DOE."""
+    a DOE's samples would fail for a reason found only in its store; or if a variable does
+    nothing to the landing (:func:`check_design_space_used`). Called before a DOE."""
+    check_design_space_used(cfg)
     for name, bounds in cfg.design_space.items():
         for which, value in zip(("low", "high"), bounds):
             try:

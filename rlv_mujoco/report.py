@@ -476,6 +476,35 @@ def plot_main_effects(table: Sequence[Mapping[str, Any]], path, levels_axis: str
 # --- the study's markdown report -------------------------------------------------------------
 
 
+def plot_force_stroke(curves: dict, path, title: str = "strut force against stroke") -> Path:
+    """Strut force against stroke, one curve per design (the area under a curve, up to its peak
+    stroke, is the work its strut absorbs; eta compares it with the rectangle F_max * S_max).
+
+    ``curves``: label -> (stroke (n,), force (n,), eta or None), in time order; each curve is drawn
+    in full (compression and rebound) and its rectangle F_max x S_max dotted.
+    """
+    path = writable_file(path)
+    fig = Figure(figsize=(7.2, 4.8), dpi=120, layout="constrained")
+    ax = fig.subplots()
+    for k, (label, (stroke, force, eta)) in enumerate(curves.items()):
+        stroke, force = np.asarray(stroke, float) * 1e3, np.asarray(force, float) / 1e3
+        color = LEG_COLORS[k % len(LEG_COLORS)]
+        peak = int(np.argmax(stroke))
+        text = label if eta is None else f"{label} (eta = {eta:.3f})"
+        ax.plot(stroke[: peak + 1], force[: peak + 1], color=color, lw=1.6, label=text)
+        ax.plot(stroke[peak:], force[peak:], color=color, lw=0.7, alpha=0.5)
+        f_max = force[: peak + 1].max()
+        ax.plot([0.0, 0.0, stroke[peak], stroke[peak]], [0.0, f_max, f_max, 0.0], color=color, lw=0.8, ls=":")
+    ax.set_xlabel("stroke (mm)")
+    ax.set_ylabel("strut force (kN)")
+    ax.set_xlim(left=0.0)
+    ax.set_ylim(bottom=0.0)
+    ax.grid(True, lw=0.4, alpha=0.6)
+    ax.legend(fontsize="small", loc="lower right")
+    ax.set_title(title)
+    return _save(fig, path)
+
+
 def markdown_table(header, rows) -> str:
     """A GitHub markdown table (cells already formatted as strings)."""
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]

@@ -5,6 +5,7 @@ areas as design variables, and eta on force-stroke curves whose value is known."
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -243,3 +244,24 @@ def test_efficiency_is_reported_per_leg_in_json_and_doe_rows(reference_cfg, refe
     rows = evaluate_sample(dict(reference_cfg.raw), {"p0": 3.0e6}, ["cond1"])
     assert rows[0]["status"] == "ok" and 0.6 < rows[0]["eta"] < 0.8
     assert [rows[0][f"eta_{i}"] for i in range(4)] == pytest.approx([rows[0]["eta"]] * 4, rel=1e-9)  # legs agree to rounding
+
+
+def test_doe_refuses_orifice_comp_beside_a_pin(pinned, tmp_path):
+    from rlv_mujoco.doe import run_doe
+
+    with pytest.raises(ConfigError, match=r"^design_space\.orifice_comp: unused"):
+        run_doe(pinned, tmp_path / "doe", samples=4, workers=1)
+    assert not (tmp_path / "doe" / "doe.sqlite").exists()
+
+
+def test_force_stroke_figure(tmp_path):
+    from matplotlib.image import imread
+
+    from rlv_mujoco.report import plot_force_stroke
+
+    t = np.linspace(0.0, math.pi, 400)
+    stroke = 0.12 * np.sin(t)
+    curves = {"rectangle": (stroke, np.full_like(t, 8e4), 1.0), "spring": (stroke, 1e6 * stroke, None)}
+    path = plot_force_stroke(curves, tmp_path / "fs.png")
+    assert Path(path).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert np.ptp(imread(path)[..., :3]) > 0.5  # something is drawn

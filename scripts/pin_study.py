@@ -1,0 +1,374 @@
+"""The metering-pin study of docs/damper.md: with a k-point pin in place of the fixed orifice, the
+best design that dominates everything the paper reports, verified by real landings.
+
+    python scripts/pin_study.py --out runs/pin_study --reference runs/reference [--points 0 2 3 4 5]
+
+For each k (0: the fixed orifice, orifice_comp, as a control) the script runs a DOE of the
+design space below, fits the surrogates (validated on fresh designs), and finds on them the
+design of lowest cond1 a_max that meets the paper's whole reported trade-off against the baseline
+(:func:`paper_limits`). Surrogate constraints are backed off by twice their test RMSE; the design
+is landed for real, and a constraint the real landing breaks is backed off by what it missed
+(a few rounds at most). With ``--reference`` the fixed-orifice optimum of that study (its
+verification_amga.json) is drawn beside the baseline and the pin optimum, and the same search runs
+on that study's own surrogates (the paper's design box), as the issue's check did.
+
+Design space: the paper's variables a_x, b_y, c_y, p0 over the paper's bounds; a_y and c_x over
+the part of the paper's bounds where the kinematics can reach the reported L_max and e at all
+(a_y <= 1.70, c_x <= 4.15: 97.6 % of the paper's box cannot, measured on 2 million random
+designs with the exact geometry); the pin's k areas at strokes evenly spaced over 0..0.16 m in
+place of orifice_comp; and the rebound orifice orifice_ext.
+
+Everything goes under OUT (one DOE directory per k, copies of the reference study's files, a
+summary JSON, the figure); rerunning resumes the DOEs and reuses the fits. Nothing is written
+into the reference study.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from rlv_mujoco.config import apply_design, config_from_dict, load_config  # noqa: E402
+from rlv_mujoco.configdoc import config_toml  # noqa: E402
+from rlv_mujoco.doe import run_doe  # noqa: E402
+from rlv_mujoco.fitting import FIT_JSON_NAME, fit_doe, load_surrogates  # noqa: E402
+from rlv_mujoco.geometry import geometry  # noqa: E402
+from rlv_mujoco.landing import simulate  # noqa: E402
+from rlv_mujoco.optim.landing_problem import evaluate_design, geometry_batch, requirement_checks  # noqa: E402
+from rlv_mujoco.report import markdown_table, plot_force_stroke  # noqa: E402
+from rlv_mujoco.reproduce import MARGIN_RMSE, PAPER_CHANGES, doe_config  # noqa: E402
+
+#: The paper's optimum lets the clearance of its clearance-critical condition fall from 697.01 to
+#: 610.52 mm (-12.41 %) and keeps the stroke; with the four improvements of PAPER_CHANGES that is
+#: everything it reports.
+PAPER_CLEARANCE_CHANGE = -12.41
+PIN_STROKE = 0.16  # m: the pin's points span 0 .. this (the baseline's largest stroke is 160.7 mm)
+BOUNDS = {"a_x": [1.05, 1.22], "a_y": [1.40, 1.70], "b_y": [0.10, 0.50], "c_x": [3.70, 4.15],
+          "c_y": [-1.40, -0.90], "p0": [2.5e6, 5.0e6]}
+AREA_BOUNDS = [1.5e-5, 2.5e-4]  # m^2, each point of the pin (and orifice_comp for k = 0)
+EXT_BOUNDS = [1.5e-5, 6.0e-5]  # m^2, orifice_ext
+SURROGATE_RESPONSES = ("cond1.a_max", "cond1.f_max", "cond1.s_max", "cond2.s_max", "cond2.c_min", "cond2.a_max")
+ROUNDS = 6  # searches on the surrogates at most, each verified by real landings
+
+
+# --- the study's configs and requirements --------------------------------------------------------
+
+
+def pin_config(reference, points: int):
+    """The reference vehicle with a ``points``-point pin (0: the fixed orifice) and the design space
+    of the module docstring. The pin's areas start at orifice_comp: the config's own design is the
+    baseline, landing for landing."""
+    raw = json.loads(json.dumps(dict(reference.raw)))
+    raw["design_space"] = {name: list(bounds) for name, bounds in BOUNDS.items()}
+    if points == 0:
+        raw["design_space"]["orifice_comp"] = list(AREA_BOUNDS)
+    else:
+        strokes = np.linspace(0.0, PIN_STROKE, points)
+        raw["damper"]["orifice_profile"] = [[float(s), reference.damper.orifice_comp] for s in strokes]
+        raw["design_space"].update({f"orifice_area_{j}": list(AREA_BOUNDS) for j in range(points)})
+    raw["design_space"]["orifice_ext"] = list(EXT_BOUNDS)
+    return config_from_dict(raw)
+
+
+def real_record(cfg, design=None) -> dict:
+    """Geometry and real landings (cond1, cond2) of a design, and its requirement checks (a design
+    with an invalid topology is not landed: its checks say so)."""
+    record = evaluate_design(cfg, design or {})
+    valid = record["geometry"]["valid"]
+    record["checks"] = (requirement_checks(cfg, record["geometry"], record["landings"]) if valid
+                        else {"valid": {"value": False, "limit": True, "ok": False}})
+    return record
+
+
+def paper_limits(baseline: dict) -> dict[str, tuple[float, str]]:
+    """name -> (limit, "max" or "min"): everything the paper reports, against ``baseline`` (a real
+    record): its four improvements, c_min down at most 12.41 %, both strokes not above the
+    baseline's, alpha within the requirement (the paper's optimum raised it "slightly")."""
+    land, geo = baseline["landings"], baseline["geometry"]
+    change = {key: 1.0 + value / 100.0 for key, value in PAPER_CHANGES.items()}
+    return {
+        "cond1.a_max": (land["cond1"]["a_max"] * change["a_max"], "max"),
+        "cond1.f_max": (land["cond1"]["f_max"] * change["f_max"], "max"),
+        "l_max": (geo["l_max"] * change["L_max"], "max"),
+        "margin": (geo["margin"] * change["e"], "min"),
+        "cond2.c_min": (land["cond2"]["c_min"] * (1.0 + PAPER_CLEARANCE_CHANGE / 100.0), "min"),
+        "cond1.s_max": (land["cond1"]["s_max"], "max"),
+        "cond2.s_max": (land["cond2"]["s_max"], "max"),
+        "alpha_deg": (18.0, "max"),
+    }
+
+
+def record_values(record: dict) -> dict[str, float]:
+    """The limited quantities of a real record, by the names of :func:`paper_limits`."""
+    values = {key: record["geometry"][key] for key in ("l_max", "margin", "alpha_deg")}
+    for condition, landing in record["landings"].items():
+        for key in ("a_max", "f_max", "s_max", "c_min", "eta"):
+            values[f"{condition}.{key}"] = landing[key]
+    return values
+
+
+def shortfalls(values: dict, limits: dict) -> dict[str, float]:
+    """How far each broken limit is missed (in its own units, > 0); {} when all hold."""
+    out = {}
+    for name, (limit, sense) in limits.items():
+        miss = values[name] - limit if sense == "max" else limit - values[name]
+        if miss > 0:
+            out[name] = float(miss)
+    return out
+
+
+# --- the search on the surrogates ------------------------------------------------------------------
+
+
+class DominanceSearch:
+    """Lowest cond1 a_max on the surrogates subject to the paper's limits (geometry exact), each
+    surrogate limit backed off by a margin; vectorised over columns (scipy's (n, S) convention)."""
+
+    def __init__(self, cfg, surrogates, limits: dict, margins: dict):
+        self.cfg, self.limits, self.margins = cfg, limits, margins
+        self.names = list(surrogates.input_names)
+        self.bounds = np.asarray(surrogates.bounds_, float)
+        self.models = surrogates.surrogates_
+        self.requirements = cfg.requirements
+
+    def predict(self, X: np.ndarray) -> dict[str, np.ndarray]:
+        out = {name: np.asarray(self.models[name].predict(X), float) for name in SURROGATE_RESPONSES}
+        geo = geometry_batch(self.cfg, self.names, X)
+        out.update({key: geo[key] for key in ("l_max", "margin", "alpha_deg", "topology")})
+        return out
+
+    def objective(self, columns: np.ndarray) -> np.ndarray:
+        return self.models["cond1.a_max"].predict(np.atleast_2d(columns.T))
+
+    def constraints(self, columns: np.ndarray) -> np.ndarray:
+        """(m, S): <= 0 where every limit holds with its margin (normalised by the limit)."""
+        values = self.predict(np.atleast_2d(columns.T))
+        rows = [values["topology"] * 10.0, values["cond2.a_max"] / self.requirements.accel_max - 1.0]
+        for name, (limit, sense) in self.limits.items():
+            if name == "cond1.a_max":
+                continue  # the objective
+            value = np.nan_to_num(values[name], nan=1e3 if sense == "max" else -1e3)
+            margin = self.margins.get(name, 0.0)
+            rows.append((value + margin) / limit - 1.0 if sense == "max" else 1.0 - (value - margin) / limit)
+        return np.vstack(rows)
+
+    def solve(self, seed: int) -> np.ndarray:
+        """Differential evolution on the whole box, then SLSQP from its best point."""
+        constraint = NonlinearConstraint(self.constraints, -np.inf, 0.0)
+        result = differential_evolution(self.objective, self.bounds, constraints=constraint, seed=seed,
+                                        popsize=40, maxiter=400, tol=1e-7, vectorized=True,
+                                        updating="deferred", polish=False, init="sobol")
+        lower, span = self.bounds[:, 0], self.bounds[:, 1] - self.bounds[:, 0]
+        start = (result.x - lower) / span
+        polished = minimize(lambda u: float(self.objective((lower + u * span)[:, None])[0]), start,
+                            method="SLSQP", bounds=[(0.0, 1.0)] * len(start),
+                            constraints=[{"type": "ineq", "fun": lambda u: -self.constraints((lower + u * span)[:, None])[:, 0]}],
+                            options={"maxiter": 300, "ftol": 1e-12})
+        best = result.x
+        if polished.success and np.all(self.constraints((lower + polished.x * span)[:, None]) <= 1e-9):
+            if self.objective((lower + polished.x * span)[:, None])[0] <= self.objective(result.x[:, None])[0]:
+                best = lower + np.clip(polished.x, 0.0, 1.0) * span
+        return best, bool(np.all(self.constraints(best[:, None]) <= 1e-9))
+
+
+def verified_optimum(cfg, directory: Path, limits: dict, seed: int = 1) -> dict:
+    """Search, land for real, back off what the real landings missed, repeat (ROUNDS at most)."""
+    surrogates = load_surrogates(directory)
+    fit = json.loads((directory / FIT_JSON_NAME).read_text())["responses"]
+    margins = {name: MARGIN_RMSE * fit[name]["test_rmse"] for name in SURROGATE_RESPONSES if name in limits}
+    rounds, record = [], None
+    for attempt in range(ROUNDS):
+        search = DominanceSearch(cfg, surrogates, limits, margins)
+        x, feasible = search.solve(seed + attempt)
+        design = dict(zip(search.names, map(float, x)))
+        predicted = {k: float(v[0]) for k, v in search.predict(x[None, :]).items()}
+        step = {"design": design, "margins": dict(margins), "predicted": predicted, "feasible": feasible}
+        rounds.append(step)
+        if not feasible:  # the surrogates, with these margins, hold no design meeting the limits
+            break
+        record = real_record(cfg, design)
+        step["requirements_failed"] = [k for k, c in record["checks"].items() if not c["ok"]]
+        if "valid" in step["requirements_failed"]:  # not landed (the topology constraint failed)
+            break
+        step["real"] = record_values(record)
+        step["missed"] = shortfalls(step["real"], {k: v for k, v in limits.items() if k != "cond1.a_max"})
+        if not step["missed"] and not step["requirements_failed"]:
+            break
+        for name, miss in step["missed"].items():  # back off what the landing missed, and a bit
+            if name in SURROGATE_RESPONSES:  # the geometry is exact: nothing to back off
+                margins[name] = margins.get(name, 0.0) + 1.2 * miss
+    ok = bool(step.get("real")) and not step["missed"] and not step["requirements_failed"]
+    landed = record if any(r.get("real") for r in rounds) else None  # the last design landed
+    return {"rounds": rounds, "record": landed, "ok": ok,
+            "dominates": ok and step["real"]["cond1.a_max"] <= limits["cond1.a_max"][0]}
+
+
+# --- the study ---------------------------------------------------------------------------------------
+
+
+def study_point(reference, out: Path, points: int, samples: int, workers: int, limits: dict) -> dict:
+    cfg = pin_config(reference, points)
+    directory = out / (f"pin{points}" if points else "fixed")
+    directory.mkdir(parents=True, exist_ok=True)
+    (directory / "config.toml").write_text(config_toml(cfg))
+    start = time.perf_counter()
+    doe = run_doe(cfg, directory, samples, workers=workers, seed=0)
+    if doe["evaluated"] or not (directory / FIT_JSON_NAME).is_file():
+        fit_doe(directory, validate=50, workers=workers, cfg=cfg)
+    fit = json.loads((directory / FIT_JSON_NAME).read_text())["responses"]
+    result = verified_optimum(cfg, directory, limits)
+    result.update(points=points, directory=str(directory), dimensions=len(cfg.design_space),
+                  doe_counts=doe["counts"], wall_time=time.perf_counter() - start,
+                  test_r2={name: fit[name]["test_r2"] for name in SURROGATE_RESPONSES})
+    return result
+
+
+def reference_control(reference_dir: Path, out: Path, limits: dict) -> tuple[dict, dict]:
+    """The reference study's own surrogates (the paper's box, fixed orifice) under the same search,
+    and its AMGA optimum; from copies of its files."""
+    copy = out / "reference_copy"
+    copy.mkdir(parents=True, exist_ok=True)
+    for name in ("doe.sqlite", "surrogates.json", "surrogates.npz", FIT_JSON_NAME, "verification_amga.json"):
+        shutil.copy2(reference_dir / name, copy / name)
+    cfg = doe_config(copy)
+    verification = json.loads((copy / "verification_amga.json").read_text())
+    chosen = next(t for t in verification["tried"] if t["index"] == verification["chosen"])
+    return verified_optimum(cfg, copy, limits), chosen["design"]
+
+
+def changes(record: dict, baseline: dict) -> dict[str, float]:
+    """Per cent change of each reported quantity against the baseline."""
+    new, old = record_values(record), record_values(baseline)
+    return {name: 100.0 * (new[name] - old[name]) / abs(old[name]) for name in
+            ("cond1.a_max", "cond1.f_max", "l_max", "margin", "cond2.c_min", "cond1.s_max", "cond2.s_max",
+             "alpha_deg", "cond1.eta")}
+
+
+def choose(results: list[dict], tolerance: float = 0.02) -> dict | None:
+    """The fewest pin points whose verified a_max is within ``tolerance`` of the best verified one
+    (among the pins whose design dominates the paper's trade-off for real)."""
+    pins = [r for r in results if r["points"] > 0 and r["dominates"]]
+    if not pins:
+        return None
+    best = min(r["record"]["landings"]["cond1"]["a_max"] for r in pins)
+    return min((r for r in pins if r["record"]["landings"]["cond1"]["a_max"] <= best * (1 + tolerance)),
+               key=lambda r: r["points"])
+
+
+def force_stroke_figure(curves: dict, path: Path) -> Path:
+    """cond1, leg 0: strut force against stroke of each (label -> (config, design))."""
+    drawn = {}
+    for label, (cfg, design) in curves.items():
+        landing = simulate(apply_design(cfg, design), "cond1")
+        traj = landing.trajectory
+        drawn[label] = (traj.stroke[:, 0], traj.strut_force[:, 0], landing.legs[0]["eta"])
+    return plot_force_stroke(drawn, path, title="cond1 (3.5 m/s vertical), one strut: force against stroke")
+
+
+def summary_table(rows: dict, baseline: dict, limits: dict) -> str:
+    """Markdown: each design's real values and changes against the baseline, and the paper's limits."""
+    header = ["design", "a_max cond1", "f_max cond1", "L_max", "e", "c_min cond2", "s_max cond1",
+              "s_max cond2", "alpha", "eta cond1", "dominates"]
+    lines = [["baseline"] + _cells(baseline, None) + ["-"]]
+    for label, result in rows.items():
+        if result["record"] is None:
+            lines.append([label, "no design on the surrogates meets the limits"] + [""] * 8 + ["no"])
+            continue
+        lines.append([label] + _cells(result["record"], baseline) + ["yes" if result["dominates"] else "no"])
+    limit_cells = []
+    for name in ("cond1.a_max", "cond1.f_max", "l_max", "margin", "cond2.c_min", "cond1.s_max", "cond2.s_max",
+                 "alpha_deg"):
+        limit, sense = limits[name]
+        limit_cells.append(f"{'<=' if sense == 'max' else '>='} {_value(name, limit)}")
+    lines.append(["paper's trade-off"] + limit_cells + ["-", "-"])
+    return markdown_table(header, lines)
+
+
+_UNITS = {"cond1.a_max": (1.0, "m/s²", 2), "cond1.f_max": (1e-3, "kN", 1), "l_max": (1.0, "m", 4),
+          "margin": (1.0, "m", 4), "cond2.c_min": (1.0, "m", 4), "cond1.s_max": (1e3, "mm", 1),
+          "cond2.s_max": (1e3, "mm", 1), "alpha_deg": (1.0, "deg", 2), "cond1.eta": (1.0, "", 3)}
+
+
+def _value(name: str, value: float) -> str:
+    scale, unit, digits = _UNITS[name]
+    return f"{value * scale:.{digits}f} {unit}".strip()
+
+
+def _cells(record: dict, baseline: dict | None) -> list[str]:
+    values = record_values(record)
+    change = changes(record, baseline) if baseline is not None else {}
+    return [_value(name, values[name]) + (f" ({change[name]:+.2f} %)" if name in change else "")
+            for name in _UNITS]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=ROOT / "runs" / "pin_study")
+    parser.add_argument("--reference", type=Path, default=None,
+                        help="a finished `rlv reproduce` study (read only: its files are copied)")
+    parser.add_argument("--points", type=int, nargs="+", default=[0, 2, 3, 4, 5])
+    parser.add_argument("--samples", type=int, default=2000)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--figure", type=Path, default=None, help="also write the figure here")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    reference = load_config(ROOT / "configs" / "reference.toml")
+    baseline = real_record(reference)
+    limits = paper_limits(baseline)
+    results = []
+    for points in args.points:
+        print(f"k = {points}: DOE of {args.samples}, fit, search", flush=True)
+        results.append(study_point(reference, args.out, points, args.samples, args.workers, limits))
+        print(_one_line(results[-1]), flush=True)
+    rows = {("fixed orifice" if r["points"] == 0 else f"pin, k = {r['points']}"): r for r in results}
+    curves = {"baseline": (reference, {})}
+    if args.reference is not None:
+        control, amga = reference_control(args.reference, args.out, limits)
+        rows["fixed orifice, the reference study's surrogates"] = control
+        print(_one_line(control), flush=True)
+        curves["fixed-orifice optimum (reference study, AMGA)"] = (reference, amga)
+    chosen = choose(results)
+    if chosen is not None:
+        chosen_cfg = pin_config(reference, chosen["points"])
+        curves[f"pin optimum, k = {chosen['points']}"] = (chosen_cfg, chosen["record"]["design"])
+        (args.out / "pin_chosen.toml").write_text(config_toml(chosen_cfg))
+    figure = force_stroke_figure(curves, args.out / "force_stroke.png")
+    if args.figure is not None:
+        shutil.copy2(figure, args.figure)
+    table = summary_table(rows, baseline, limits)
+    summary = {"limits": limits, "baseline": baseline, "results": rows,
+               "chosen_points": None if chosen is None else chosen["points"], "table": table}
+    (args.out / "pin_study.json").write_text(json.dumps(summary, indent=1, default=_jsonable))
+    print(table)
+    return 0
+
+
+def _one_line(result: dict) -> str:
+    if result["record"] is None:
+        return f"  no design on the surrogates meets the limits ({len(result['rounds'])} rounds)"
+    values = result["record"]["landings"]["cond1"]
+    return (f"  a_max {values['a_max']:.2f} m/s², eta {values['eta']:.3f}, rounds {len(result['rounds'])}, "
+            f"ok {result['ok']}, dominates {result['dominates']}")
+
+
+def _jsonable(value):
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON: {type(value).__name__}")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
