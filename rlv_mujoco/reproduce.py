@@ -218,8 +218,13 @@ def _percent(new: float, old: float) -> float:
 
 def _landing_row(name: str, condition: str):
     entry = response(name)
-    return (name, f"{name} {condition} ({entry.display_unit})",
-            lambda r: r.landings[condition][name] * entry.scale)
+    unit = f" ({entry.display_unit})" if entry.display_unit else ""
+
+    def value(r):  # None: a response the landing did not report (eta, in a study made before it)
+        got = r.landings[condition].get(name)
+        return None if got is None else got * entry.scale
+
+    return name, f"{name} {condition}{unit}", value
 
 
 def _geometry_row(key: str, label: str, name: str):
@@ -230,7 +235,7 @@ def _geometry_row(key: str, label: str, name: str):
 TABLE12 = (
     _landing_row("a_max", "cond1"), _landing_row("f_max", "cond1"), _landing_row("c_min", "cond2"),
     _geometry_row("alpha", "alpha (deg)", "alpha_deg"), _geometry_row("L_max", "L_max (m)", "l_max"),
-    _geometry_row("e", "e (m)", "margin"), _landing_row("s_max", "cond2"),
+    _geometry_row("e", "e (m)", "margin"), _landing_row("s_max", "cond2"), _landing_row("eta", "cond1"),
 )
 
 
@@ -240,6 +245,8 @@ def comparison(baseline, chosen) -> Comparison:
     candidate with the surrogates' ``predicted`` values too)."""
     table12 = []
     for key, label, get in TABLE12:
+        if get(baseline) is None or get(chosen) is None:
+            continue
         old, new = float(get(baseline)), float(get(chosen))
         table12.append({"key": key, "label": label, "baseline": old, "optimum": new,
                         "change_percent": _percent(new, old), "paper_percent": PAPER_CHANGES.get(key)})

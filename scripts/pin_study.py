@@ -6,9 +6,9 @@ best design that dominates everything the paper reports, verified by real landin
 For each k (0: the fixed orifice, orifice_comp, as a control) the script runs a DOE of the
 design space below, fits the surrogates (validated on fresh designs), and finds on them the
 design of lowest cond1 a_max that meets the paper's whole reported trade-off against the baseline
-(:func:`paper_limits`). Surrogate constraints are backed off by twice their test RMSE; the design
-is landed for real, and a constraint the real landing breaks is backed off by what it missed
-(a few rounds at most). With ``--reference`` the fixed-orifice optimum of that study (its
+(:func:`paper_limits`). Surrogate constraints are backed off by their test RMSE; the design is
+landed for real, and a constraint the real landing breaks is backed off by what it missed (a few
+rounds at most). With ``--reference`` the fixed-orifice optimum of that study (its
 verification_amga.json) is drawn beside the baseline and the pin optimum, and the same search runs
 on that study's own surrogates (the paper's design box), as the issue's check did.
 
@@ -16,7 +16,8 @@ Design space: the paper's variables a_x, b_y, c_y, p0 over the paper's bounds; a
 the part of the paper's bounds where the kinematics can reach the reported L_max and e at all
 (a_y <= 1.70, c_x <= 4.15: 97.6 % of the paper's box cannot, measured on 2 million random
 designs with the exact geometry); the pin's k areas at strokes evenly spaced over 0..0.16 m in
-place of orifice_comp; and the rebound orifice orifice_ext.
+place of orifice_comp (AREA_BOUNDS; orifice_comp over FIXED_BOUNDS for k = 0); and the rebound
+orifice orifice_ext.
 
 Everything goes under OUT (one DOE directory per k, copies of the reference study's files, a
 summary JSON, the figure); rerunning resumes the DOEs and reuses the fits. Nothing is written
@@ -47,7 +48,7 @@ from rlv_mujoco.geometry import geometry  # noqa: E402
 from rlv_mujoco.landing import simulate  # noqa: E402
 from rlv_mujoco.optim.landing_problem import evaluate_design, geometry_batch, requirement_checks  # noqa: E402
 from rlv_mujoco.report import markdown_table, plot_force_stroke  # noqa: E402
-from rlv_mujoco.reproduce import MARGIN_RMSE, PAPER_CHANGES, doe_config  # noqa: E402
+from rlv_mujoco.reproduce import PAPER_CHANGES, doe_config  # noqa: E402
 
 #: The paper's optimum lets the clearance of its clearance-critical condition fall from 697.01 to
 #: 610.52 mm (-12.41 %) and keeps the stroke; with the four improvements of PAPER_CHANGES that is
@@ -56,7 +57,10 @@ PAPER_CLEARANCE_CHANGE = -12.41
 PIN_STROKE = 0.16  # m: the pin's points span 0 .. this (the baseline's largest stroke is 160.7 mm)
 BOUNDS = {"a_x": [1.05, 1.22], "a_y": [1.40, 1.70], "b_y": [0.10, 0.50], "c_x": [3.70, 4.15],
           "c_y": [-1.40, -0.90], "p0": [2.5e6, 5.0e6]}
-AREA_BOUNDS = [1.5e-5, 2.5e-4]  # m^2, each point of the pin (and orifice_comp for k = 0)
+# m^2. Below 4e-5 the oil force is so stiff (a_max 56-126 m/s^2 over a 2000-design DOE) that such
+# designs only blur the surrogates; the fixed orifice's useful range is narrower still.
+AREA_BOUNDS = [4.0e-5, 2.5e-4]  # each point of the pin
+FIXED_BOUNDS = [5.0e-5, 1.5e-4]  # orifice_comp, the control (k = 0)
 EXT_BOUNDS = [1.5e-5, 6.0e-5]  # m^2, orifice_ext
 SURROGATE_RESPONSES = ("cond1.a_max", "cond1.f_max", "cond1.s_max", "cond2.s_max", "cond2.c_min", "cond2.a_max")
 ROUNDS = 6  # searches on the surrogates at most, each verified by real landings
@@ -72,7 +76,7 @@ def pin_config(reference, points: int):
     raw = json.loads(json.dumps(dict(reference.raw)))
     raw["design_space"] = {name: list(bounds) for name, bounds in BOUNDS.items()}
     if points == 0:
-        raw["design_space"]["orifice_comp"] = list(AREA_BOUNDS)
+        raw["design_space"]["orifice_comp"] = list(FIXED_BOUNDS)
     else:
         strokes = np.linspace(0.0, PIN_STROKE, points)
         raw["damper"]["orifice_profile"] = [[float(s), reference.damper.orifice_comp] for s in strokes]
@@ -186,7 +190,7 @@ def verified_optimum(cfg, directory: Path, limits: dict, seed: int = 1) -> dict:
     """Search, land for real, back off what the real landings missed, repeat (ROUNDS at most)."""
     surrogates = load_surrogates(directory)
     fit = json.loads((directory / FIT_JSON_NAME).read_text())["responses"]
-    margins = {name: MARGIN_RMSE * fit[name]["test_rmse"] for name in SURROGATE_RESPONSES if name in limits}
+    margins = {name: fit[name]["test_rmse"] for name in SURROGATE_RESPONSES if name in limits}
     rounds, record = [], None
     for attempt in range(ROUNDS):
         search = DominanceSearch(cfg, surrogates, limits, margins)
@@ -214,6 +218,49 @@ def verified_optimum(cfg, directory: Path, limits: dict, seed: int = 1) -> dict:
             "dominates": ok and step["real"]["cond1.a_max"] <= limits["cond1.a_max"][0]}
 
 
+# --- a polish on real landings --------------------------------------------------------------------
+
+
+def polish_on_landings(cfg, start: dict, limits: dict, evaluations: int = 120) -> dict:
+    """COBYQA on real landings from a verified design: lowest cond1 a_max under the same limits and
+    every requirement, the landing itself as the model. Returns the best design that met them all
+    (the start, if none did better) with its record and the number of designs landed."""
+    names = list(start)
+    bounds = np.array([cfg.design_space[n] for n in names], float)
+    lower, span = bounds[:, 0], bounds[:, 1] - bounds[:, 0]
+    landed: dict[tuple, tuple[float, np.ndarray, dict]] = {}
+
+    def land(u):
+        key = tuple(np.round(np.clip(u, 0.0, 1.0), 12))
+        if key not in landed:
+            record = real_record(cfg, dict(zip(names, map(float, lower + np.array(key) * span))))
+            landed[key] = _scored(record, limits)
+        return landed[key]
+
+    u0 = (np.array([start[n] for n in names]) - lower) / span
+    land(u0)
+    minimize(lambda u: land(u)[0], u0, method="COBYQA", bounds=[(0.0, 1.0)] * len(names),
+             constraints=NonlinearConstraint(lambda u: land(u)[1], 0.0, np.inf),
+             options={"maxfev": int(evaluations), "initial_tr_radius": 0.05})
+    feasible = [(score, record) for score, slack, record in landed.values() if np.all(slack >= 0.0)]
+    if not feasible:
+        return {"record": None, "landed": len(landed), "a_max": None}
+    score, record = min(feasible, key=lambda item: item[0])
+    return {"record": record, "landed": len(landed), "a_max": record["landings"]["cond1"]["a_max"]}
+
+
+def _scored(record: dict, limits: dict) -> tuple[float, np.ndarray, dict]:
+    """(a_max / its limit, slacks >= 0 where each limit and requirement holds, the record)."""
+    if not record["geometry"]["valid"]:
+        return 10.0, -np.ones(len(limits) + 1), record
+    values = record_values(record)
+    slack = [(limit - values[name]) / limit if sense == "max" else (values[name] - limit) / limit
+             for name, (limit, sense) in limits.items() if name != "cond1.a_max"]
+    slack.append(1.0 if all(c["ok"] for c in record["checks"].values()) else -1.0)
+    a_limit = limits["cond1.a_max"][0]
+    return values["cond1.a_max"] / a_limit, np.array(slack), record
+
+
 # --- the study ---------------------------------------------------------------------------------------
 
 
@@ -227,10 +274,24 @@ def study_point(reference, out: Path, points: int, samples: int, workers: int, l
     if doe["evaluated"] or not (directory / FIT_JSON_NAME).is_file():
         fit_doe(directory, validate=50, workers=workers, cfg=cfg)
     fit = json.loads((directory / FIT_JSON_NAME).read_text())["responses"]
-    result = verified_optimum(cfg, directory, limits)
+    result = polished(cfg, verified_optimum(cfg, directory, limits), limits)
     result.update(points=points, directory=str(directory), dimensions=len(cfg.design_space),
                   doe_counts=doe["counts"], wall_time=time.perf_counter() - start,
                   test_r2={name: fit[name]["test_r2"] for name in SURROGATE_RESPONSES})
+    return result
+
+
+def polished(cfg, result: dict, limits: dict) -> dict:
+    """The verified surrogate optimum polished on real landings: ``final`` is the better of the two
+    (both meet every limit but a_max's), ``final_dominates`` whether it also meets a_max's."""
+    result["final"] = result["record"] if result["ok"] else None
+    if result["ok"]:
+        result["polish"] = polish_on_landings(cfg, result["record"]["design"], limits)
+        if result["polish"]["record"] is not None:
+            result["final"] = result["polish"]["record"]
+    final = result["final"]
+    result["final_dominates"] = final is not None and (
+        record_values(final)["cond1.a_max"] <= limits["cond1.a_max"][0])
     return result
 
 
@@ -244,7 +305,11 @@ def reference_control(reference_dir: Path, out: Path, limits: dict) -> tuple[dic
     cfg = doe_config(copy)
     verification = json.loads((copy / "verification_amga.json").read_text())
     chosen = next(t for t in verification["tried"] if t["index"] == verification["chosen"])
-    return verified_optimum(cfg, copy, limits), chosen["design"]
+    result = polished(cfg, verified_optimum(cfg, copy, limits), limits)
+    result.update(points=0, directory=str(copy), dimensions=len(cfg.design_space),
+                  test_r2={name: json.loads((copy / FIT_JSON_NAME).read_text())["responses"][name]["test_r2"]
+                           for name in SURROGATE_RESPONSES})
+    return result, chosen["design"]
 
 
 def changes(record: dict, baseline: dict) -> dict[str, float]:
@@ -256,14 +321,33 @@ def changes(record: dict, baseline: dict) -> dict[str, float]:
 
 
 def choose(results: list[dict], tolerance: float = 0.02) -> dict | None:
-    """The fewest pin points whose verified a_max is within ``tolerance`` of the best verified one
-    (among the pins whose design dominates the paper's trade-off for real)."""
-    pins = [r for r in results if r["points"] > 0 and r["dominates"]]
+    """The fewest pin points whose final (real) a_max is within ``tolerance`` of the best one,
+    among the pins whose final design dominates the paper's trade-off."""
+    pins = [r for r in results if r["points"] > 0 and r["final_dominates"]]
     if not pins:
         return None
-    best = min(r["record"]["landings"]["cond1"]["a_max"] for r in pins)
-    return min((r for r in pins if r["record"]["landings"]["cond1"]["a_max"] <= best * (1 + tolerance)),
-               key=lambda r: r["points"])
+    best = min(_a_max(r["final"]) for r in pins)
+    return min((r for r in pins if _a_max(r["final"]) <= best * (1 + tolerance)), key=lambda r: r["points"])
+
+
+def _a_max(record: dict) -> float:
+    return record["landings"]["cond1"]["a_max"]
+
+
+def points_table(rows: dict) -> str:
+    """Markdown, one row per design space: surrogate accuracy, the verified surrogate optimum, the
+    polish on real landings."""
+    header = ["design space", "variables", "test R² a_max / s_max cond1", "surrogate optimum: rounds, real a_max",
+              "polished: designs landed, a_max", "eta cond1", "dominates"]
+    lines = []
+    for label, r in rows.items():
+        r2 = f"{r['test_r2']['cond1.a_max']:.4f} / {r['test_r2']['cond1.s_max']:.4f}"
+        found = f"{len(r['rounds'])}, " + (f"{_a_max(r['record']):.2f} m/s²" if r["ok"] else "none verified")
+        polish = r.get("polish") or {}
+        shine = f"{polish['landed']}, {polish['a_max']:.2f} m/s²" if polish.get("record") else "-"
+        eta = f"{r['final']['landings']['cond1']['eta']:.3f}" if r["final"] else "-"
+        lines.append([label, str(r["dimensions"]), r2, found, shine, eta, "yes" if r["final_dominates"] else "no"])
+    return markdown_table(header, lines)
 
 
 def force_stroke_figure(curves: dict, path: Path) -> Path:
@@ -282,10 +366,10 @@ def summary_table(rows: dict, baseline: dict, limits: dict) -> str:
               "s_max cond2", "alpha", "eta cond1", "dominates"]
     lines = [["baseline"] + _cells(baseline, None) + ["-"]]
     for label, result in rows.items():
-        if result["record"] is None:
-            lines.append([label, "no design on the surrogates meets the limits"] + [""] * 8 + ["no"])
+        if result["final"] is None:
+            lines.append([label, "no design verified"] + [""] * 8 + ["no"])
             continue
-        lines.append([label] + _cells(result["record"], baseline) + ["yes" if result["dominates"] else "no"])
+        lines.append([label] + _cells(result["final"], baseline) + ["yes" if result["final_dominates"] else "no"])
     limit_cells = []
     for name in ("cond1.a_max", "cond1.f_max", "l_max", "margin", "cond2.c_min", "cond1.s_max", "cond2.s_max",
                  "alpha_deg"):
@@ -341,25 +425,26 @@ def main(argv: list[str] | None = None) -> int:
     chosen = choose(results)
     if chosen is not None:
         chosen_cfg = pin_config(reference, chosen["points"])
-        curves[f"pin optimum, k = {chosen['points']}"] = (chosen_cfg, chosen["record"]["design"])
+        curves[f"pin optimum, k = {chosen['points']}"] = (chosen_cfg, chosen["final"]["design"])
         (args.out / "pin_chosen.toml").write_text(config_toml(chosen_cfg))
     figure = force_stroke_figure(curves, args.out / "force_stroke.png")
     if args.figure is not None:
         shutil.copy2(figure, args.figure)
-    table = summary_table(rows, baseline, limits)
+    tables = {"points": points_table(rows), "designs": summary_table(rows, baseline, limits)}
     summary = {"limits": limits, "baseline": baseline, "results": rows,
-               "chosen_points": None if chosen is None else chosen["points"], "table": table}
+               "chosen_points": None if chosen is None else chosen["points"], "tables": tables}
     (args.out / "pin_study.json").write_text(json.dumps(summary, indent=1, default=_jsonable))
-    print(table)
+    print(tables["points"] + "\n\n" + tables["designs"])
     return 0
 
 
 def _one_line(result: dict) -> str:
-    if result["record"] is None:
-        return f"  no design on the surrogates meets the limits ({len(result['rounds'])} rounds)"
-    values = result["record"]["landings"]["cond1"]
-    return (f"  a_max {values['a_max']:.2f} m/s², eta {values['eta']:.3f}, rounds {len(result['rounds'])}, "
-            f"ok {result['ok']}, dominates {result['dominates']}")
+    if result["final"] is None:
+        return f"  no design verified ({len(result['rounds'])} rounds on the surrogates)"
+    polish = result.get("polish") or {}
+    return (f"  surrogate optimum a_max {_a_max(result['record']):.2f} m/s² ({len(result['rounds'])} rounds); "
+            f"polished {polish.get('landed', 0)} landed: a_max {_a_max(result['final']):.2f} m/s², "
+            f"eta {result['final']['landings']['cond1']['eta']:.3f}, dominates {result['final_dominates']}")
 
 
 def _jsonable(value):

@@ -265,3 +265,42 @@ def test_force_stroke_figure(tmp_path):
     path = plot_force_stroke(curves, tmp_path / "fs.png")
     assert Path(path).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert np.ptp(imread(path)[..., :3]) > 0.5  # something is drawn
+
+
+def test_table12_carries_the_efficiency_when_the_landings_have_it():
+    from rlv_mujoco.reproduce import comparison
+
+    def record(a_max, eta):
+        cond1 = {"a_max": a_max, "f_max": 1e5} | ({} if eta is None else {"eta": eta})
+        return {"design": {}, "geometry": {"alpha_deg": 10.0, "l_max": 4.0, "margin": 0.2},
+                "landings": {"cond1": cond1, "cond2": {"c_min": 0.8, "s_max": 0.15}}}
+
+    rows = {r["key"]: r for r in comparison(record(40.0, 0.65), record(26.0, 0.78))["table12"]}
+    assert rows["eta"]["change_percent"] == pytest.approx(20.0) and rows["eta"]["paper_percent"] is None
+    # a study stored before the efficiency was reported has no eta: the row is left out
+    assert "eta" not in {r["key"] for r in comparison(record(40.0, None), record(26.0, None))["table12"]}
+
+
+def test_pin_areas_reach_the_dynamics_subjects_of_the_co(pinned):
+    """The CO's kinematics subject takes the hard points only; the pin's areas go to both dynamics
+    subjects, like orifice_comp did."""
+    from rlv_mujoco.optim.landing_problem import build_landing_problem
+
+    raw = json.loads(json.dumps(dict(pinned.raw)))
+    raw["design_space"] = {"a_x": [1.05, 1.22], "c_y": [-1.4, -0.9], "orifice_area_0": [5e-5, 2.5e-4],
+                           "orifice_area_2": [2e-5, 1e-4]}
+    cfg = config_from_dict(raw)
+
+    class Flat:  # stand-in surrogates: every requirement met everywhere
+        response_names = ["cond1.a_max", "cond1.s_max", "cond2.a_max", "cond2.s_max", "cond2.c_min"]
+        input_names = list(cfg.design_space)
+
+        def predict(self, X):
+            n = np.atleast_2d(X).shape[0]
+            return {"cond1.a_max": np.full(n, 20.0), "cond1.s_max": np.full(n, 0.1), "cond2.a_max": np.full(n, 20.0),
+                    "cond2.s_max": np.full(n, 0.1), "cond2.c_min": np.full(n, 1.0)}
+
+    problem = build_landing_problem(cfg, Flat(), stable={"cond1": True, "cond2": True})
+    subjects = {s.name: [problem.names[i] for i in s.variables] for s in problem.co.subjects}
+    assert subjects["kinematics"] == ["a_x", "c_y"]
+    assert subjects["dynamics_cond1"] == subjects["dynamics_cond2"] == list(cfg.design_space)
