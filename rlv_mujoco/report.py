@@ -473,7 +473,7 @@ def plot_main_effects(table: Sequence[Mapping[str, Any]], path, levels_axis: str
     return _save(fig, path)
 
 
-# --- the study's markdown report -------------------------------------------------------------
+# --- a damper's force against its stroke ----------------------------------------------------
 
 
 def plot_force_stroke(curves: dict, path, title: str = "strut force against stroke") -> Path:
@@ -503,6 +503,10 @@ def plot_force_stroke(curves: dict, path, title: str = "strut force against stro
     ax.legend(fontsize="small", loc="lower right")
     ax.set_title(title)
     return _save(fig, path)
+
+
+# --- the study's markdown report -------------------------------------------------------------
+
 
 
 def markdown_table(header, rows) -> str:

@@ -27,6 +27,7 @@ into the reference study.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import shutil
@@ -43,12 +44,13 @@ sys.path.insert(0, str(ROOT))
 from rlv_mujoco.config import apply_design, config_from_dict, load_config  # noqa: E402
 from rlv_mujoco.configdoc import config_toml  # noqa: E402
 from rlv_mujoco.doe import run_doe  # noqa: E402
-from rlv_mujoco.fitting import FIT_JSON_NAME, fit_doe, load_surrogates  # noqa: E402
+from rlv_mujoco.fitting import fit_doe, load_surrogates  # noqa: E402
 from rlv_mujoco.geometry import geometry  # noqa: E402
 from rlv_mujoco.landing import simulate  # noqa: E402
 from rlv_mujoco.optim.landing_problem import evaluate_design, geometry_batch, requirement_checks  # noqa: E402
 from rlv_mujoco.report import markdown_table, plot_force_stroke  # noqa: E402
-from rlv_mujoco.reproduce import PAPER_CHANGES, doe_config  # noqa: E402
+from rlv_mujoco.reproduce import PAPER_CHANGES  # noqa: E402
+from rlv_mujoco.study import FIT, StudyDir  # noqa: E402
 
 #: The paper's optimum lets the clearance of its clearance-critical condition fall from 697.01 to
 #: 610.52 mm (-12.41 %) and keeps the stroke; with the four improvements of PAPER_CHANGES that is
@@ -90,8 +92,9 @@ def real_record(cfg, design=None) -> dict:
     with an invalid topology is not landed: its checks say so)."""
     record = evaluate_design(cfg, design or {})
     valid = record["geometry"]["valid"]
-    record["checks"] = (requirement_checks(cfg, record["geometry"], record["landings"]) if valid
-                        else {"valid": {"value": False, "limit": True, "ok": False}})
+    checks = requirement_checks(cfg, record["geometry"], record["landings"]) if valid else {}
+    record["checks"] = {name: dataclasses.asdict(c) for name, c in checks.items()} if valid else {
+        "valid": {"value": False, "limit": True, "ok": False}}
     return record
 
 
@@ -186,10 +189,9 @@ class DominanceSearch:
         return best, bool(np.all(self.constraints(best[:, None]) <= 1e-9))
 
 
-def verified_optimum(cfg, directory: Path, limits: dict, seed: int = 1) -> dict:
-    """Search, land for real, back off what the real landings missed, repeat (ROUNDS at most)."""
-    surrogates = load_surrogates(directory)
-    fit = json.loads((directory / FIT_JSON_NAME).read_text())["responses"]
+def verified_optimum(cfg, surrogates, fit: dict, limits: dict, seed: int = 1) -> dict:
+    """Search, land for real, back off what the real landings missed, repeat (ROUNDS at most).
+    ``fit``: fit.json's rows (the surrogates' test RMSE)."""
     margins = {name: fit[name]["test_rmse"] for name in SURROGATE_RESPONSES if name in limits}
     rounds, record = [], None
     for attempt in range(ROUNDS):
@@ -271,10 +273,11 @@ def study_point(reference, out: Path, points: int, samples: int, workers: int, l
     (directory / "config.toml").write_text(config_toml(cfg))
     start = time.perf_counter()
     doe = run_doe(cfg, directory, samples, workers=workers, seed=0)
-    if doe["evaluated"] or not (directory / FIT_JSON_NAME).is_file():
+    study = StudyDir(directory)
+    if doe["evaluated"] or not study.file(FIT).is_file():
         fit_doe(directory, validate=50, workers=workers, cfg=cfg)
-    fit = json.loads((directory / FIT_JSON_NAME).read_text())["responses"]
-    result = polished(cfg, verified_optimum(cfg, directory, limits), limits)
+    fit = study.fit_summary()["responses"]
+    result = polished(cfg, verified_optimum(cfg, study.surrogates(), fit, limits), limits)
     result.update(points=points, directory=str(directory), dimensions=len(cfg.design_space),
                   doe_counts=doe["counts"], wall_time=time.perf_counter() - start,
                   test_r2={name: fit[name]["test_r2"] for name in SURROGATE_RESPONSES})
@@ -300,15 +303,16 @@ def reference_control(reference_dir: Path, out: Path, limits: dict) -> tuple[dic
     and its AMGA optimum; from copies of its files."""
     copy = out / "reference_copy"
     copy.mkdir(parents=True, exist_ok=True)
-    for name in ("doe.sqlite", "surrogates.json", "surrogates.npz", FIT_JSON_NAME, "verification_amga.json"):
+    for name in ("doe.sqlite", "surrogates.json", "surrogates.npz", FIT, "verification_amga.json"):
         shutil.copy2(reference_dir / name, copy / name)
-    cfg = doe_config(copy)
+    study = StudyDir(copy)
+    cfg, fit = study.config(), study.fit_summary()["responses"]
     verification = json.loads((copy / "verification_amga.json").read_text())
     chosen = next(t for t in verification["tried"] if t["index"] == verification["chosen"])
-    result = polished(cfg, verified_optimum(cfg, copy, limits), limits)
+    # as they are: fitted by an older rlv fit, which did not record the DOE they were fitted on
+    result = polished(cfg, verified_optimum(cfg, load_surrogates(copy), fit, limits), limits)
     result.update(points=0, directory=str(copy), dimensions=len(cfg.design_space),
-                  test_r2={name: json.loads((copy / FIT_JSON_NAME).read_text())["responses"][name]["test_r2"]
-                           for name in SURROGATE_RESPONSES})
+                  test_r2={name: fit[name]["test_r2"] for name in SURROGATE_RESPONSES})
     return result, chosen["design"]
 
 

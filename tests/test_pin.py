@@ -268,17 +268,26 @@ def test_force_stroke_figure(tmp_path):
 
 
 def test_table12_carries_the_efficiency_when_the_landings_have_it():
+    from rlv_mujoco.optim.landing_problem import Candidate
     from rlv_mujoco.reproduce import comparison
+    from rlv_mujoco.study import Baseline
 
-    def record(a_max, eta):
+    def landings(a_max, eta):
         cond1 = {"a_max": a_max, "f_max": 1e5} | ({} if eta is None else {"eta": eta})
-        return {"design": {}, "geometry": {"alpha_deg": 10.0, "l_max": 4.0, "margin": 0.2},
-                "landings": {"cond1": cond1, "cond2": {"c_min": 0.8, "s_max": 0.15}}}
+        return {"cond1": cond1, "cond2": {"c_min": 0.8, "s_max": 0.15}}
 
-    rows = {r["key"]: r for r in comparison(record(40.0, 0.65), record(26.0, 0.78))["table12"]}
+    geometry = {"alpha_deg": 10.0, "l_max": 4.0, "margin": 0.2}
+
+    def table12(eta_before, eta_after):
+        baseline = Baseline(design={}, geometry=geometry, landings=landings(40.0, eta_before))
+        chosen = Candidate(index=0, design={}, target={}, repaired=False, checks={}, ok=True, failed=[],
+                           geometry=geometry, landings=landings(26.0, eta_after), predicted={})
+        return {r["key"]: r for r in comparison(baseline, chosen).table12}
+
+    rows = table12(0.65, 0.78)
     assert rows["eta"]["change_percent"] == pytest.approx(20.0) and rows["eta"]["paper_percent"] is None
-    # a study stored before the efficiency was reported has no eta: the row is left out
-    assert "eta" not in {r["key"] for r in comparison(record(40.0, None), record(26.0, None))["table12"]}
+    assert rows["eta"]["label"] == "eta cond1"
+    assert "eta" not in table12(None, None)  # a study stored before eta was reported: no row
 
 
 def test_pin_areas_reach_the_dynamics_subjects_of_the_co(pinned):

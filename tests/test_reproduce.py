@@ -133,6 +133,7 @@ def test_same_fronts_choices_and_tables_as_recorded(study, algorithm):
     comparison = summary["studies"][algorithm]["comparison"]
     table12 = {r["key"]: [r["baseline"], r["optimum"]] for r in comparison["table12"]}
     table13 = {r["name"]: [r["surrogate"], r["real"]] for r in comparison["table13"]}
+    assert table12.pop("eta") and "eta" not in expected["table12"]  # a row added since (the efficiency)
     for table, recorded in ((table12, expected["table12"]), (table13, expected["table13"])):
         assert list(table) == list(recorded)
         for key, values in recorded.items():

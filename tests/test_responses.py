@@ -51,8 +51,9 @@ def test_every_list_of_responses_is_the_registry_s():
     assert keys[:3] == ("a_max", "t_a_max", "f_max") and "stable" in keys
     assert RESPONSE_KEYS == keys == conditions.RUN_KEYS
     assert LANDING_COLUMNS[:len(keys)] == keys
-    assert LANDING_COLUMNS[len(keys):len(keys) + 8] == per_leg_keys(4) == (
-        "f_max_0", "f_max_1", "f_max_2", "f_max_3", "s_max_0", "s_max_1", "s_max_2", "s_max_3")
+    assert LANDING_COLUMNS[len(keys):len(keys) + 12] == per_leg_keys(4) == (
+        "f_max_0", "f_max_1", "f_max_2", "f_max_3", "s_max_0", "s_max_1", "s_max_2", "s_max_3",
+        "eta_0", "eta_1", "eta_2", "eta_3")
     assert fitting.RESPONSES == surrogate_names() == ("a_max", "f_max", "s_max", "c_min")
     assert fitting.UNITS == {"a_max": "m/s^2", "f_max": "N", "s_max": "m", "c_min": "m"}
     assert conditions.RANKINGS == ranked() == {"a_max": True, "f_max": True, "s_max": True,
