@@ -130,7 +130,7 @@ def shortfalls(values: dict, limits: dict) -> dict[str, float]:
     out = {}
     for name, (limit, sense) in limits.items():
         miss = values[name] - limit if sense == "max" else limit - values[name]
-        if miss > 0:
+        if miss > 1e-9 * abs(limit):  # not a rounding of a limit the search met exactly
             out[name] = float(miss)
     return out
 
@@ -192,7 +192,8 @@ class DominanceSearch:
 def verified_optimum(cfg, surrogates, fit: dict, limits: dict, seed: int = 1) -> dict:
     """Search, land for real, back off what the real landings missed, repeat (ROUNDS at most).
     ``fit``: fit.json's rows (the surrogates' test RMSE)."""
-    margins = {name: fit[name]["test_rmse"] for name in SURROGATE_RESPONSES if name in limits}
+    rmse = {name: fit[name]["test_rmse"] for name in SURROGATE_RESPONSES if name in limits}
+    margins = dict(rmse)
     rounds, record = [], None
     for attempt in range(ROUNDS):
         search = DominanceSearch(cfg, surrogates, limits, margins)
@@ -211,9 +212,9 @@ def verified_optimum(cfg, surrogates, fit: dict, limits: dict, seed: int = 1) ->
         step["missed"] = shortfalls(step["real"], {k: v for k, v in limits.items() if k != "cond1.a_max"})
         if not step["missed"] and not step["requirements_failed"]:
             break
-        for name, miss in step["missed"].items():  # back off what the landing missed, and a bit
-            if name in SURROGATE_RESPONSES:  # the geometry is exact: nothing to back off
-                margins[name] = margins.get(name, 0.0) + 1.2 * miss
+        for name, miss in step["missed"].items():  # back off what the landing missed, and a bit more
+            if name in rmse:  # the geometry is exact: nothing to back off
+                margins[name] += 1.2 * miss + 0.25 * rmse[name]
     ok = bool(step.get("real")) and not step["missed"] and not step["requirements_failed"]
     landed = record if any(r.get("real") for r in rounds) else None  # the last design landed
     return {"rounds": rounds, "record": landed, "ok": ok,
@@ -286,10 +287,15 @@ def study_point(reference, out: Path, points: int, samples: int, workers: int, l
 
 def polished(cfg, result: dict, limits: dict) -> dict:
     """The verified surrogate optimum polished on real landings: ``final`` is the better of the two
-    (both meet every limit but a_max's), ``final_dominates`` whether it also meets a_max's."""
+    (both meet every limit but a_max's), ``final_dominates`` whether it also meets a_max's. When no
+    round's design met the limits, the polish starts from the landed one that missed them least
+    (and ``final`` is what it finds, if anything)."""
     result["final"] = result["record"] if result["ok"] else None
-    if result["ok"]:
-        result["polish"] = polish_on_landings(cfg, result["record"]["design"], limits)
+    landed = [r for r in result["rounds"] if r.get("real")]
+    if landed:
+        start = result["record"]["design"] if result["ok"] else min(
+            landed, key=lambda r: sum(miss / limits[name][0] for name, miss in r["missed"].items()))["design"]
+        result["polish"] = polish_on_landings(cfg, start, limits)
         if result["polish"]["record"] is not None:
             result["final"] = result["polish"]["record"]
     final = result["final"]
