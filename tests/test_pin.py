@@ -72,7 +72,7 @@ def test_profile_areas_are_design_variables(pinned):
 
 @pytest.mark.parametrize("variable, bounds, message", [
     ("orifice_area_3", [1e-5, 1e-4], r"^design_space\.orifice_area_3: damper\.orifice_profile has 3 points"),
-    ("orifice_area_1", [0.0, 1e-4], r"^design_space\.orifice_area_1\[0\]: an orifice area must be > 0"),
+    ("orifice_area_1", [0.0, 1e-4], r"^design_space\.orifice_area_1: the low bound is out of range \(an orifice area must be in \(0, 1\]"),
     ("orifice_area_01", [1e-5, 1e-4], r"^design_space\.orifice_area_01: not a design variable"),
 ])
 def test_bad_profile_variables_name_themselves(pinned, variable, bounds, message):
@@ -240,7 +240,8 @@ def test_efficiency_is_reported_per_leg_in_json_and_doe_rows(reference_cfg, refe
     assert strongest == 2 and landing.eta == landing.legs[2]["eta"]  # the uphill leg takes f_max
     result = runner.invoke(app, ["simulate", str(reference_path), "-c", "cond1", "--json", "-"])
     data = json.loads(result.stdout)
-    assert 0.6 < data["eta"] < 0.7 and [leg["eta"] for leg in data["legs"]] == [data["eta"]] * 4
+    assert 0.6 < data["eta"] < 0.7  # the legs agree to rounding
+    assert [leg["eta"] for leg in data["legs"]] == pytest.approx([data["eta"]] * 4, rel=1e-12)
     rows = evaluate_sample(dict(reference_cfg.raw), {"p0": 3.0e6}, ["cond1"])
     assert rows[0]["status"] == "ok" and 0.6 < rows[0]["eta"] < 0.8
     assert [rows[0][f"eta_{i}"] for i in range(4)] == pytest.approx([rows[0]["eta"]] * 4, rel=1e-9)  # legs agree to rounding
