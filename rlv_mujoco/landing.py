@@ -874,6 +874,14 @@ def _clearance(cfg: Config, vm: VehicleModel, qpos: np.ndarray) -> np.ndarray:
     return rim_clearance(cfg, qpos[:, 0:3], body_axis(qpos), vm.ground_normal)
 
 
+def leg_responses(stroke: np.ndarray, strut: np.ndarray) -> dict:
+    """``legs`` (f_max, s_max and the shock absorber efficiency eta of each strut) and ``eta``
+    (the strut's that carries f_max) of a landing, from its (n, legs) stroke and strut force."""
+    legs = [{"f_max": float(strut[:, i].max()), "s_max": float(stroke[:, i].max()),
+             "eta": forces.shock_absorber_efficiency(stroke[:, i], strut[:, i])} for i in range(strut.shape[1])]
+    return {"eta": legs[int(np.argmax(strut.max(axis=0)))]["eta"], "legs": legs}
+
+
 def _result(cfg: Config, vm: VehicleModel, condition: str, rec, stepper, verdict: str | None, timestep: float,
             record: bool, energy_inputs: _EnergyInputs, wall_time: float) -> LandingResult:
     """Responses, verdict and energy budget of a finished run."""
@@ -896,8 +904,6 @@ def _result(cfg: Config, vm: VehicleModel, condition: str, rec, stepper, verdict
     clearance = _clearance(cfg, vm, rec["qpos"])
     tilt = tilt_deg(rec["qpos"])
     strut = rec["strut"]
-    leg_f, leg_s = strut.max(axis=0), stroke.max(axis=0)
-    leg_eta = [forces.shock_absorber_efficiency(stroke[:, i], strut[:, i]) for i in range(legs)]
     k_a = int(np.argmax(accel_mag))
     k_f = np.unravel_index(int(np.argmax(strut)), strut.shape)[0]
     k_s = np.unravel_index(int(np.argmax(stroke)), stroke.shape)[0]
@@ -917,7 +923,6 @@ def _result(cfg: Config, vm: VehicleModel, condition: str, rec, stepper, verdict
         condition=condition, a_max=float(accel_mag[k_a]), t_a_max=float(t[k_a]),
         f_max=float(strut[k_f].max()), t_f_max=float(t[k_f]), s_max=float(stroke[k_s].max()),
         t_s_max=float(t[k_s]), c_min=float(clearance[k_c]), t_c_min=float(t[k_c]), tilt_max_deg=tilt_max,
-        stable=stable, outcome=outcome, energy_error=energy_error, eta=leg_eta[int(np.argmax(leg_f))],
-        legs=[{"f_max": float(f), "s_max": float(s), "eta": eta} for f, s, eta in zip(leg_f, leg_s, leg_eta)],
+        stable=stable, outcome=outcome, energy_error=energy_error, **leg_responses(stroke, strut),
         wall_time=wall_time, sim_time=round((n - 1) * timestep, 12), energy=energy, trajectory=trajectory,
     )

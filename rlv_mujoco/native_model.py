@@ -43,7 +43,7 @@ from .errors import ConfigError, GeometryError, RlvError, SimulationError
 from .geometry import geometry
 from .landing import (
     ENERGY_ERROR_LIMIT, EXTENSION_CHUNK, EXTENSION_FACTOR, MAX_STEPS, GroundFrame, LandingResult, Trajectory,
-    _Judge, _run_length, body_axis, initial_state as landing_initial_state, simulate, tilt_deg,
+    _Judge, _run_length, body_axis, initial_state as landing_initial_state, leg_responses, simulate, tilt_deg,
 )
 from .vehicle import TIMESTEP, VehicleModel, build_spec, vehicle_model
 
@@ -191,6 +191,11 @@ def native_mapping(cfg: Config, cond: Condition | None = None) -> NativeMapping:
         raise ConfigError(
             "ground.kind: the native model needs a plane ground (MuJoCo makes several contacts per "
             "pad on a height field, each with the whole pad stiffness); use physics.model = \"callbacks\""
+        )
+    if d.orifice_profile is not None:  # a tendon's damping cannot change with its length
+        raise ConfigError(
+            "damper.orifice_profile: the native model's orifice is one coefficient for the whole stroke, "
+            "a metering pin is not; use physics.model = \"callbacks\""
         )
     top = cfg.physics.air_fit_stroke or cfg.requirements.stroke_max
     if top >= d.stroke_limit:
@@ -642,8 +647,7 @@ def landing_result(nvh: NativeVehicle, cfg: Config, condition: str, states: np.n
         f_max=float(strut[k_f].max()), t_f_max=float(t[k_f]), s_max=float(stroke[k_s].max()),
         t_s_max=float(t[k_s]), c_min=float(clearance[k_c]), t_c_min=float(t[k_c]), tilt_max_deg=tilt_max,
         stable=stable, outcome="tipped" if not stable else ("settled" if verdict == "settled" else "unsettled"),
-        energy_error=float(energy_error),
-        legs=[{"f_max": float(f), "s_max": float(s)} for f, s in zip(strut.max(axis=0), stroke.max(axis=0))],
+        energy_error=float(energy_error), **leg_responses(stroke, strut),
         wall_time=wall_time, sim_time=round((n - 1) * timestep, 12), energy=energy, trajectory=trajectory,
         notes=_validity_notes(nvh.mapping, stroke, rec),
     )

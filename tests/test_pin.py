@@ -193,6 +193,16 @@ def test_pin_landing_applies_the_profiled_law_and_its_energy_budget_closes(refer
     assert landing.energy_error < 0.01
 
 
+def test_native_model_refuses_a_pin(pinned, reference_path):
+    """MuJoCo's own tendon damper has one coefficient: the native physics path cannot land a pin,
+    and says so rather than land the fixed orifice."""
+    result = runner.invoke(app, ["simulate", str(reference_path), "-c", "cond1", "--set", "physics.model=native",
+                                 "--set", f"damper.orifice_profile={json.dumps(PIN)}"])
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: damper.orifice_profile:") and "callbacks" in lines[0]
+
+
 def test_orifice_ext_is_a_design_variable_that_acts_after_the_peak(reference_cfg):
     """The rebound orifice changes nothing in compression (same peak stroke) and slows the rebound."""
     tight = simulate(apply_design(reference_cfg, {"orifice_ext": 1.5e-5}), "cond1")
