@@ -45,9 +45,9 @@ from rlv_mujoco.config import apply_design, config_from_dict, load_config  # noq
 from rlv_mujoco.configdoc import config_toml  # noqa: E402
 from rlv_mujoco.doe import run_doe  # noqa: E402
 from rlv_mujoco.fitting import fit_doe, load_surrogates  # noqa: E402
-from rlv_mujoco.geometry import geometry  # noqa: E402
+from rlv_mujoco.geometry import geometry_batch  # noqa: E402
 from rlv_mujoco.landing import simulate  # noqa: E402
-from rlv_mujoco.optim.landing_problem import evaluate_design, geometry_batch, requirement_checks  # noqa: E402
+from rlv_mujoco.optim.landing_problem import evaluate_design, requirement_checks  # noqa: E402
 from rlv_mujoco.report import markdown_table, plot_force_stroke  # noqa: E402
 from rlv_mujoco.reproduce import PAPER_CHANGES  # noqa: E402
 from rlv_mujoco.study import FIT, StudyDir  # noqa: E402
@@ -202,15 +202,15 @@ def verified_optimum(cfg, surrogates, fit: dict, limits: dict, seed: int = 1) ->
         predicted = {k: float(v[0]) for k, v in search.predict(x[None, :]).items()}
         step = {"design": design, "margins": dict(margins), "predicted": predicted, "feasible": feasible}
         rounds.append(step)
-        if not feasible:  # the surrogates, with these margins, hold no design meeting the limits
-            break
         record = real_record(cfg, design)
         step["requirements_failed"] = [k for k, c in record["checks"].items() if not c["ok"]]
         if "valid" in step["requirements_failed"]:  # not landed (the topology constraint failed)
             break
         step["real"] = record_values(record)
         step["missed"] = shortfalls(step["real"], {k: v for k, v in limits.items() if k != "cond1.a_max"})
-        if not step["missed"] and not step["requirements_failed"]:
+        # infeasible: the surrogates, with these margins, hold no design meeting the limits; their
+        # best effort is landed all the same, so that the polish on real landings has a start
+        if not feasible or (not step["missed"] and not step["requirements_failed"]):
             break
         for name, miss in step["missed"].items():  # back off what the landing missed, and a bit more
             if name in rmse:  # the geometry is exact: nothing to back off
