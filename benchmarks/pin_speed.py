@@ -36,7 +36,7 @@ def pin(cfg, points: int):
 
 def timed(cfg, native: bool) -> tuple[float, float]:
     cpu = time.process_time()
-    result = simulate(cfg, "cond1", record=False, native=native)
+    result = simulate(cfg, "cond1", record=False, native=native, extend=False)  # the same 5000 steps each
     return result.wall_time, time.process_time() - cpu
 
 
@@ -48,7 +48,7 @@ def main() -> None:
     variants = {"fixed orifice": reference, "pin, 3 points": pin(reference, 3), "pin, 5 points": pin(reference, 5),
                 "pin, 16 points": pin(reference, 16)}
     for cfg in variants.values():
-        simulate(cfg, "cond1", record=False)  # warm up imports and caches
+        simulate(cfg, "cond1", record=False, extend=False)  # warm up imports and caches
     load_start = os.getloadavg()
     rows = {(name, native): [] for name in variants for native in (True, False)}
     names = list(variants)
@@ -58,10 +58,11 @@ def main() -> None:
             for name in order:
                 rows[name, native].append(timed(variants[name], native))
     load_end = os.getloadavg()
-    print("\n".join(report(rows, args.repeats, load_start, load_end)))
+    text = "\n".join(report(rows, args.repeats, load_start, load_end))
+    print(text)
     out = ROOT / "benchmarks" / "results" / "pin.md"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(report(rows, args.repeats, load_start, load_end)) + "\n")
+    out.write_text(text + "\n")
 
 
 def report(rows: dict, repeats: int, load_start, load_end) -> list[str]:
@@ -73,9 +74,9 @@ def report(rows: dict, repeats: int, load_start, load_end) -> list[str]:
         "",
         f"Machine: {platform.machine()}, {cpu or 'unknown CPU'}, {os.cpu_count()} cores, shared with other "
         f"jobs (load average {load_start[0]:.0f} at the start, {load_end[0]:.0f} at the end); mujoco "
-        f"{mujoco.__version__}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Reference cond1, 1 s at "
-        f"the default timestep; {repeats} repeats, the variants in turn within each (order rotating), one "
-        "process. Ratio: the median over repeats of each repeat's pin / fixed-orifice time.",
+        f"{mujoco.__version__}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Reference cond1, exactly 1 s "
+        f"at the default timestep (no extension: every variant takes the same 5000 steps); {repeats} repeats, "
+        "the variants in turn within each (order rotating), one process. Ratio: the median over repeats of each repeat's pin / fixed-orifice time.",
         "",
         "| laws | orifice | stepping loop, median wall (ms) | ratio | simulate() CPU, median (ms) | ratio |",
         "| --- | --- | --- | --- | --- | --- |",

@@ -267,7 +267,7 @@ def _scored(record: dict, limits: dict) -> tuple[float, np.ndarray, dict]:
 # --- the study ---------------------------------------------------------------------------------------
 
 
-def study_point(reference, out: Path, points: int, samples: int, workers: int, limits: dict) -> dict:
+def study_point(reference, out: Path, points: int, samples: int, workers: int, limits: dict, seed: int = 1) -> dict:
     cfg = pin_config(reference, points)
     directory = out / (f"pin{points}" if points else "fixed")
     directory.mkdir(parents=True, exist_ok=True)
@@ -278,7 +278,7 @@ def study_point(reference, out: Path, points: int, samples: int, workers: int, l
     if doe["evaluated"] or not study.file(FIT).is_file():
         fit_doe(directory, validate=50, workers=workers, cfg=cfg)
     fit = study.fit_summary()["responses"]
-    result = polished(cfg, verified_optimum(cfg, study.surrogates(), fit, limits), limits)
+    result = polished(cfg, verified_optimum(cfg, study.surrogates(), fit, limits, seed), limits)
     result.update(points=points, directory=str(directory), dimensions=len(cfg.design_space),
                   doe_counts=doe["counts"], wall_time=time.perf_counter() - start,
                   test_r2={name: fit[name]["test_r2"] for name in SURROGATE_RESPONSES})
@@ -304,7 +304,7 @@ def polished(cfg, result: dict, limits: dict) -> dict:
     return result
 
 
-def reference_control(reference_dir: Path, out: Path, limits: dict) -> tuple[dict, dict]:
+def reference_control(reference_dir: Path, out: Path, limits: dict, seed: int = 1) -> tuple[dict, dict]:
     """The reference study's own surrogates (the paper's box, fixed orifice) under the same search,
     and its AMGA optimum; from copies of its files."""
     copy = out / "reference_copy"
@@ -316,7 +316,7 @@ def reference_control(reference_dir: Path, out: Path, limits: dict) -> tuple[dic
     verification = json.loads((copy / "verification_amga.json").read_text())
     chosen = next(t for t in verification["tried"] if t["index"] == verification["chosen"])
     # as they are: fitted by an older rlv fit, which did not record the DOE they were fitted on
-    result = polished(cfg, verified_optimum(cfg, load_surrogates(copy), fit, limits), limits)
+    result = polished(cfg, verified_optimum(cfg, load_surrogates(copy), fit, limits, seed), limits)
     result.update(points=0, directory=str(copy), dimensions=len(cfg.design_space),
                   test_r2={name: fit[name]["test_r2"] for name in SURROGATE_RESPONSES})
     return result, chosen["design"]
@@ -415,20 +415,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", type=int, default=2000)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--figure", type=Path, default=None, help="also write the figure here")
+    parser.add_argument("--seed", type=int, default=1, help="of the searches on the surrogates (the DOEs keep "
+                        "theirs): another seed on the same DOEs measures how much the result owes to the search")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    suffix = "" if args.seed == 1 else f"_seed{args.seed}"  # the outputs of another seed beside the first's
     reference = load_config(ROOT / "configs" / "reference.toml")
     baseline = real_record(reference)
     limits = paper_limits(baseline)
     results = []
     for points in args.points:
         print(f"k = {points}: DOE of {args.samples}, fit, search", flush=True)
-        results.append(study_point(reference, args.out, points, args.samples, args.workers, limits))
+        results.append(study_point(reference, args.out, points, args.samples, args.workers, limits, args.seed))
         print(_one_line(results[-1]), flush=True)
     rows = {("fixed orifice" if r["points"] == 0 else f"pin, k = {r['points']}"): r for r in results}
     curves = {"baseline": (reference, {})}
     if args.reference is not None:
-        control, amga = reference_control(args.reference, args.out, limits)
+        control, amga = reference_control(args.reference, args.out, limits, args.seed)
         rows["fixed orifice, the reference study's surrogates"] = control
         print(_one_line(control), flush=True)
         curves["fixed-orifice optimum (reference study, AMGA)"] = (reference, amga)
@@ -436,14 +439,14 @@ def main(argv: list[str] | None = None) -> int:
     if chosen is not None:
         chosen_cfg = pin_config(reference, chosen["points"])
         curves[f"pin optimum, k = {chosen['points']}"] = (chosen_cfg, chosen["final"]["design"])
-        (args.out / "pin_chosen.toml").write_text(config_toml(chosen_cfg))
-    figure = force_stroke_figure(curves, args.out / "force_stroke.png")
+        (args.out / f"pin_chosen{suffix}.toml").write_text(config_toml(chosen_cfg))
+    figure = force_stroke_figure(curves, args.out / f"force_stroke{suffix}.png")
     if args.figure is not None:
         shutil.copy2(figure, args.figure)
     tables = {"points": points_table(rows), "designs": summary_table(rows, baseline, limits)}
-    summary = {"limits": limits, "baseline": baseline, "results": rows,
+    summary = {"seed": args.seed, "samples": args.samples, "limits": limits, "baseline": baseline, "results": rows,
                "chosen_points": None if chosen is None else chosen["points"], "tables": tables}
-    (args.out / "pin_study.json").write_text(json.dumps(summary, indent=1, default=_jsonable))
+    (args.out / f"pin_study{suffix}.json").write_text(json.dumps(summary, indent=1, default=_jsonable))
     print(tables["points"] + "\n\n" + tables["designs"])
     return 0
 
