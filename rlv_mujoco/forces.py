@@ -102,13 +102,13 @@ def damper_force(stroke, stroke_rate, d: Damper):
 
 def shock_absorber_efficiency(stroke, force) -> float | None:
     """eta = (integral of F dS over the compression stroke) / (F_max * S_max), for one strut's
-    stroke and axial force sampled in time order (docs/model.md, "Beyond the paper").
+    stroke and axial force sampled in time order (docs/model.md, "The damper").
 
     The compression stroke runs from the first sample to the first one at the largest stroke
     S_max; a stroke below 0 (the strut on its lock) counts as 0, so the work is that of the stroke
     proper, and F_max is the largest force up to S_max. The integral is trapezoidal in the
-    samples. 1 is a force at F_max all the way down; a fixed orifice gives about 0.7-0.8. None
-    when the strut never strokes past 0 (nothing to rate).
+    samples. 1 is a force at F_max all the way down; fixed orifices give 0.4-0.9 (docs/damper.md).
+    None when the strut never strokes past 0 (nothing to rate).
     """
     stroke = np.maximum(np.asarray(stroke, float), 0.0)
     force = np.asarray(force, float)
