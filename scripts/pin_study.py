@@ -1,7 +1,7 @@
 """The metering-pin study of docs/damper.md: with a k-point pin in place of the fixed orifice, the
 best design that dominates everything the paper reports, verified by real landings.
 
-    python scripts/pin_study.py --out runs/pin_study --reference runs/reference [--points 0 2 3 4 5]
+    python scripts/pin_study.py --out runs/pin_study --reference runs/reference --samples 300 [--seed 2]
 
 For each k (0: the fixed orifice, orifice_comp, as a control) the script runs a DOE of the
 design space below, fits the surrogates (validated on fresh designs), and finds on them the
