@@ -98,6 +98,7 @@ class LandingResult:
     stable: bool              # did not tip (outcome != "tipped")
     outcome: str              # one of OUTCOMES
     energy_error: float
+    eta: float | None  # shock absorber efficiency of the leg that carries f_max (None: no stroke)
     legs: list[dict]
     wall_time: float
     sim_time: float           # simulated, s: the duration, or longer when the landing was extended
@@ -491,6 +492,13 @@ class _NativeState(ctypes.Structure):
     )
 
 
+class _NativePin(ctypes.Structure):
+    """Mirror of rlv_pin in native/laws.c: a metering pin's points (the arrays stay with the stepper)."""
+
+    _fields_ = [("points", ctypes.c_int), ("stroke", ctypes.c_void_p), ("area", ctypes.c_void_p),
+                ("numerator", ctypes.c_double), ("cd", ctypes.c_double), ("square", ctypes.c_double)]
+
+
 @functools.cache
 def _native_library():
     """The compiled laws (built by pip install from native/laws.c)."""
@@ -509,6 +517,8 @@ def _native_library():
     lib.rlv_act_bias.restype = ctypes.c_double
     lib.rlv_stick_energy.argtypes = [ctypes.POINTER(_NativeState)]
     lib.rlv_stick_energy.restype = ctypes.c_double
+    lib.rlv_bind_pin.argtypes = [ctypes.POINTER(_NativePin)]
+    lib.rlv_bind_pin.restype = None
     return lib
 
 
@@ -557,6 +567,11 @@ class _NativeStepper:
         for name, buffer in self.records.items():
             field_name = {"contact_force": "contact", "hard_points": "sites"}.get(name, name)
             setattr(s, "rec_" + field_name, buffer.ctypes.data)
+        self.pin = None
+        if d.orifice_profile is not None:
+            self.pin_points = np.ascontiguousarray(np.array(d.orifice_profile, float).T)  # kept alive here
+            self.pin = _NativePin(len(d.orifice_profile), self.pin_points[0].ctypes.data,
+                                  self.pin_points[1].ctypes.data, d.rho * d.oil_area**3, d.cd, 2.0)
 
     def _bind_ground(self, ground: GroundFrame) -> None:
         s = self.state
@@ -593,6 +608,7 @@ class _NativeStepper:
                 raise AssertionError(f"MjData.{name} is not a contiguous float64 array")
             setattr(s, "xfrc" if name == "xfrc_applied" else name, view.ctypes.data)
         self.lib.rlv_bind(ctypes.byref(s))
+        self.lib.rlv_bind_pin(None if self.pin is None else ctypes.byref(self.pin))
         self.control, self.act_bias = self.lib.rlv_control, self.lib.rlv_act_bias
 
     @property
@@ -858,6 +874,14 @@ def _clearance(cfg: Config, vm: VehicleModel, qpos: np.ndarray) -> np.ndarray:
     return rim_clearance(cfg, qpos[:, 0:3], body_axis(qpos), vm.ground_normal)
 
 
+def leg_responses(stroke: np.ndarray, strut: np.ndarray) -> dict:
+    """``legs`` (f_max, s_max and the shock absorber efficiency eta of each strut) and ``eta``
+    (the strut's that carries f_max) of a landing, from its (n, legs) stroke and strut force."""
+    legs = [{"f_max": float(strut[:, i].max()), "s_max": float(stroke[:, i].max()),
+             "eta": forces.shock_absorber_efficiency(stroke[:, i], strut[:, i])} for i in range(strut.shape[1])]
+    return {"eta": legs[int(np.argmax(strut.max(axis=0)))]["eta"], "legs": legs}
+
+
 def _result(cfg: Config, vm: VehicleModel, condition: str, rec, stepper, verdict: str | None, timestep: float,
             record: bool, energy_inputs: _EnergyInputs, wall_time: float) -> LandingResult:
     """Responses, verdict and energy budget of a finished run."""
@@ -899,7 +923,6 @@ def _result(cfg: Config, vm: VehicleModel, condition: str, rec, stepper, verdict
         condition=condition, a_max=float(accel_mag[k_a]), t_a_max=float(t[k_a]),
         f_max=float(strut[k_f].max()), t_f_max=float(t[k_f]), s_max=float(stroke[k_s].max()),
         t_s_max=float(t[k_s]), c_min=float(clearance[k_c]), t_c_min=float(t[k_c]), tilt_max_deg=tilt_max,
-        stable=stable, outcome=outcome, energy_error=energy_error,
-        legs=[{"f_max": float(f), "s_max": float(s)} for f, s in zip(strut.max(axis=0), stroke.max(axis=0))],
+        stable=stable, outcome=outcome, energy_error=energy_error, **leg_responses(stroke, strut),
         wall_time=wall_time, sim_time=round((n - 1) * timestep, 12), energy=energy, trajectory=trajectory,
     )
