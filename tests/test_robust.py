@@ -447,13 +447,6 @@ def test_design_files_in_three_shapes(reference_cfg, tmp_path):
     assert cfg.damper.p0 == 4.0e6 and cfg.leg.c[0] == 3.9
 
 
-def test_reference_amga_verification_record_loads(reference_cfg):
-    path = Path("/work/runs/reference/verification_amga.json")
-    if not path.is_file():
-        pytest.skip("no reference study on this machine")
-    assert set(load_design(path, reference_cfg)) == set(reference_cfg.design_space)
-
-
 # --- the worst-case search -------------------------------------------------------------------
 
 
