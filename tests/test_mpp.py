@@ -116,10 +116,10 @@ def test_conditions_are_the_broken_points_the_close_ones_merged():
     clearance = _point("clearance", [2.1, 1.1, 0.1], -0.01, 0.5)         # broken by 2 %, close to stroke
     tilt = _point("tilt", [-2.0, 0.0, 1.0], 20.0, 30.0)                  # met
     acceleration = _point("acceleration", [0.0, -2.0, 1.0], -2.0, 50.0)  # broken by 4 %, elsewhere
-    tables = _conditions(1, [tilt, clearance, stroke, acceleration], merge_distance=0.5)
+    tables = _conditions(1, [tilt, clearance, stroke, acceleration], merge_distance=0.5, converged_margin=0.005)
     assert list(tables) == ["r1_stroke", "r1_acceleration"]  # most broken first; clearance merged
     assert tables["r1_stroke"]["v_vertical"] == 3.0 and "round 1" in tables["r1_stroke"]["description"]
-    assert _conditions(2, [tilt], merge_distance=0.5) == {}  # nothing broken: no condition
+    assert _conditions(2, [tilt], merge_distance=0.5, converged_margin=0.005) == {}  # nothing broken: no condition
 
 
 def test_robust_settings_are_checked():
