@@ -690,7 +690,7 @@ def _robust_table(console: Console, result) -> None:
             text = f"{scale * row[key]:.{digits}g}" if row[key] is not None else "-"
             return text if row["label"] == "baseline" or row[f"{key}_change"] is None else \
                 f"{text} ({row[f'{key}_change']:+.1f} %)"
-        table.add_row(row["label"], f"{row['failures']} / {row['samples']}",
+        table.add_row(row["label"], f"{row['failures']} / {row['samples']} (seed {row['seed']})",
                       f"{100 * row['p_fail_low']:.2f}-{100 * row['p_fail_high']:.2f} %",
                       f"{100 * row['p_fail_upper']:.3f} %", change("a_max"), change("L_max"), change("e"),
                       "-" if row["s_max_cond2"] is None else f"{1e3 * row['s_max_cond2']:.1f} mm")

@@ -614,7 +614,7 @@ def plot_robust_rounds(rounds: Sequence[Mapping[str, Any]], path, *, baseline: f
     cond1 (real landing) above, its Monte Carlo's P(fail) with the 95 % Clopper-Pearson interval
     below, against the target and the P(fail) the rounds design for; the final design's
     acceptance on fresh landings marked apart. ``rounds`` and ``acceptance``: dicts with round,
-    a_max, p_fail, low, high, failures, samples, meets (p_fail None: no Monte Carlo)."""
+    a_max, p_fail, upper (one-sided bound), failures, samples, meets (p_fail None: no Monte Carlo)."""
     fig = Figure(figsize=(6.4, 6.0), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True)
     shown = [row for row in rounds if row.get("a_max") is not None]
@@ -627,27 +627,31 @@ def plot_robust_rounds(rounds: Sequence[Mapping[str, Any]], path, *, baseline: f
     top.legend(fontsize=8)
     floor = 0.1 * min(target, design_probability)
 
-    def interval(rows, shift=0.0, **style):
+    def interval(rows, shift=0.0, label=None, color=None):
         rows = [r for r in rows if r.get("p_fail") is not None]
-        if not rows:
-            return
-        x = np.array([r["round"] for r in rows], dtype=float) + shift
-        y = np.maximum([r["p_fail"] for r in rows], floor)
-        low, high = np.maximum([r["low"] for r in rows], floor), np.maximum([r["high"] for r in rows], floor)
-        bottom.errorbar(x, y, yerr=[y - low, high - y], fmt="o", capsize=3, **style)
-        for xi, yi, r in zip(x, y, rows):
-            bottom.annotate(f"{r['failures']}/{r['samples']}", (xi, yi), textcoords="offset points",
-                            xytext=(6, 4), fontsize=8)
+        for k, r in enumerate(rows):
+            x, upper = r["round"] + shift, r["upper"]
+            # the one-sided 95 % bound, the rule's number, as a bar down from it; the estimate a dot
+            # (none when no landing failed: a zero has no place on a log axis)
+            bottom.plot([x, x], [max(r["p_fail"], floor), upper], color=color, lw=1.2)
+            bottom.plot([x], [upper], marker="_", ms=12, mew=2, color=color, label=label if k == 0 else None)
+            if r["failures"]:
+                bottom.plot([x], [r["p_fail"]], "o", color=color)
+            else:
+                bottom.plot([x], [floor], marker="v", color=color)
+            bottom.annotate(f"{r['failures']}/{r['samples']}", (x, upper), textcoords="offset points",
+                            xytext=(6, 2), fontsize=8)
 
     interval(rounds, color="tab:blue", label="Monte Carlo of the round's design (rounds' seed)")
     if acceptance is not None:
         interval([acceptance], shift=0.15, color="tab:green" if acceptance.get("meets") else "tab:red",
                  label="acceptance: fresh landings")
+    bottom.plot([], [], "o", color="0.4", label="estimate k/n (v: no failure)")
     bottom.axhline(target, color="tab:red", ls="--", lw=1, label=f"target {100 * target:g} %")
     bottom.axhline(design_probability, color="tab:green", ls=":", lw=1,
                    label=f"designed for {100 * design_probability:.3g} %")
     bottom.set_yscale("log")
-    bottom.set_ylabel("P(fail), 95 % interval (0 failures drawn at the floor)")
+    bottom.set_ylabel("P(fail): estimate and one-sided 95 % bound")
     bottom.set_xlabel("round (0: the two-condition optimum)")
     bottom.set_xticks(sorted({int(r["round"]) for r in rounds}))
     bottom.legend(fontsize=7)
@@ -891,7 +895,7 @@ def _robust_table(rows: Sequence[Mapping]) -> str:
 def robust_lines(result) -> list[str]:
     """The report's robust-design section (docs/robust.md): the three designs side by side, the
     cost of robustness against the paper's four improvements, the rounds and the acceptance."""
-    from .robust_design import comparison_rows
+    from .robust_design import STOPS, comparison_rows
     from .reproduce import PAPER_CHANGES
 
     rows = comparison_rows(result)
@@ -901,8 +905,8 @@ def robust_lines(result) -> list[str]:
              "when the one-sided 95 % Clopper-Pearson bound of real landings drawn from [dispersion] is at "
              f"or below it. The rounds design for P(fail) {100 * result.design_probability:.3g} % (beta = "
              f"{result.beta:.3f}), so that {acc['samples']} fresh landings accept a design with probability "
-             f"{result.settings['power']:g} (docs/robust.md); SORA rounds from the two-condition optimum, "
-             f"{'converged' if result.converged else 'NOT converged'} after {len(result.rounds)} analyses.", "",
+             f"{result.settings['power']:g} (docs/robust.md). SORA rounds from the two-condition optimum, "
+             f"{len(result.rounds)} analyses: {STOPS[result.stop]}.", "",
              _robust_table(rows), ""]
     final, start = rows[-1], rows[1]
     costs = ", ".join(f"{key} {final[f'{key}_change']:+.2f} % (two-condition {start[f'{key}_change']:+.2f} %, "
@@ -918,7 +922,7 @@ def robust_lines(result) -> list[str]:
               "the converged design's own Monte Carlo fails it, beta is raised by the factor measured):", "",
               markdown_table(["round", "beta", "most probable points (margin)", "new conditions",
                               "a_max cond1 of its design", "check MC (rounds' seed)"],
-                             [_round_row(r) for r in result.rounds]), "",
+                             [_round_row(r, result.target) for r in result.rounds]), "",
               f"![rounds]({ROBUST_FIGURES['rounds']})", ""]
     lines += ["", "Where each design fails across the dispersion (rank correlations, failures over the most "
               "influential dimensions, each response against its limit):", ""]
@@ -926,27 +930,50 @@ def robust_lines(result) -> list[str]:
     return lines + [""]
 
 
-def _mc_text(mc: Mapping | None) -> str:
+def _condition_text(name: str, table: Mapping) -> str:
+    """One landing condition in full (every dimension: it can be landed again from the report)."""
+    return (f"{name}: v {table['v_vertical']:.3f} m/s, drift {table['v_horizontal']:.3f} m/s toward "
+            f"{table['heading_deg']:.1f} deg, slope {table['slope_deg']:.2f} deg toward {table['slope_heading_deg']:.1f} "
+            f"deg, pitch {table['pitch_deg']:.2f} deg toward {table['pitch_heading_deg']:.1f} deg, friction "
+            f"x{table['friction_scale']:.3f}")
+
+
+def _margin_text(point: Mapping) -> str:
+    """A most probable point's margin in its response's display unit (mm of stroke, m/s^2...)."""
+    from .responses import response
+    from .robust.verdict import REQUIREMENTS
+
+    entry = response(REQUIREMENTS[point["requirement"]].response)
+    value = float(point["margin"]) * entry.scale
+    return f"{point['requirement']} {value:+.{entry.digits}f} {entry.display_unit}"
+
+
+def _check_text(mc: Mapping | None, target: float) -> str:
+    """A round's check Monte Carlo against the acceptance rule itself (at most k failures in as
+    many landings), not only its sequential verdict."""
+    from .robust.stats import acceptance_count
+
     if mc is None:
         return "-"
-    return (f"{mc['failures']} / {mc['samples']} (seed {mc['seed']}), bound {100 * mc['p_fail_upper']:.3f} %: "
-            f"{'meets' if mc['meets_target'] else mc['verdict']}")
+    allowed = acceptance_count(target, int(mc["samples"]))
+    rule = (f"at most {allowed} allowed" if allowed >= 0 else "too few landings to show the target") + \
+        (": passes" if 0 <= mc["failures"] <= allowed else ": fails")
+    stopped = f", stopped by the sequential rule ({mc['verdict']})" if mc.get("stopped_early") else ""
+    return f"{mc['failures']} / {mc['samples']} (seed {mc['seed']}), {rule}{stopped}"
 
 
-def _round_row(rnd) -> list[str]:
-    conditions = "; ".join(f"{name}: v {t['v_vertical']:.2f} m/s, drift {t['v_horizontal']:.2f}, slope "
-                           f"{t['slope_deg']:.2f} deg, pitch {t['pitch_deg']:.2f} deg, friction "
-                           f"x{t['friction_scale']:.2f}" for name, t in rnd.conditions.items()) or "none (converged)"
-    points = ", ".join(f"{p['requirement']} {p['margin']:+.4g}" for p in rnd.mpps) or "-"
+def _round_row(rnd, target: float) -> list[str]:
+    conditions = "; ".join(_condition_text(name, t) for name, t in rnd.conditions.items()) or "none (converged)"
+    points = ", ".join(_margin_text(p) for p in rnd.mpps) or "-"
     return [str(rnd.round), f"{rnd.beta:.3f}", points, conditions, "-" if rnd.candidate is None else _fmt(rnd.a_max),
-            _mc_text(rnd.montecarlo)]
+            _check_text(rnd.montecarlo, target)]
 
 
 def _interval_row(round_: int, a_max: float | None, mc: Mapping | None, beta: float | None = None) -> dict:
     row = {"round": round_, "a_max": a_max, "p_fail": None, "beta": beta}
     if mc is not None:
-        row.update(p_fail=mc["p_fail"], low=mc["p_fail_low"], high=mc["p_fail_high"], samples=mc["samples"],
-                   failures=mc["failures"], meets=mc["meets_target"])
+        row.update(p_fail=mc["p_fail"], upper=mc["p_fail_upper"], samples=mc["samples"], failures=mc["failures"],
+                   meets=mc["meets_target"])
     return row
 
 

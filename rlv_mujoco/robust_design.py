@@ -102,11 +102,28 @@ class RobustSettings:
         for name in ("power", "converged_margin"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise RlvError(f"robust.{name}: must be in (0, 1), got {getattr(self, name)!r}")
+        for name in ("check_seed", "acceptance_seed", "mpp_explore"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise RlvError(f"robust.{name}: must be a whole number >= 0, got {value!r}")
+        if self.acceptance_seed == self.check_seed:
+            raise RlvError(f"robust.acceptance_seed: must differ from check_seed ({self.check_seed}): the "
+                           "acceptance must land what the rounds never saw")
+        for name in ("search_margin", "merge_distance"):
+            if not getattr(self, name) > 0.0:
+                raise RlvError(f"robust.{name}: must be > 0, got {getattr(self, name)!r}")
         if self.algorithm not in ("amga", "nsga2"):
             raise RlvError(f"robust.algorithm: expected amga or nsga2, got {self.algorithm!r}")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    def round_inputs(self) -> dict:
+        """The settings a round's analysis and check depend on (not ``rounds``: raising it goes
+        on from the rounds already made; not the acceptance's, which enter through beta)."""
+        names = ("converged_margin", "check_samples", "check_seed", "mpp_explore", "mpp_maxiter", "search_margin",
+                 "merge_distance", "algorithm")
+        return {name: getattr(self, name) for name in names}
 
 
 ROBUST_FULL = RobustSettings()
@@ -185,6 +202,7 @@ class RobustStudy(StepResult):
     baseline: DesignSummary
     start: DesignSummary
     rounds: list[RobustRound]
+    stop: str
     converged: bool
     final_round: int
     final: DesignSummary
@@ -225,6 +243,7 @@ class _Context:
                  log: Callable[[str], None]):
         self.study, self.settings, self.robust, self.workers, self.say = study, settings, robust, workers, log
         self.pool = None  # a process pool while a most-probable-point search runs
+        self.study_inputs: dict = {}  # what the study's steps were computed from (robust_design)
         self.cfg = study.config()
         if self.cfg.dispersion is None:
             raise RlvError(f"{study.path}: its config has no [dispersion]; the robust stage needs one")
@@ -233,17 +252,19 @@ class _Context:
         self.root.mkdir(parents=True, exist_ok=True)
 
     @staticmethod
-    def store_name(prefix: str, design: Mapping[str, float]) -> str:
-        """A Monte Carlo's directory: one per design (a store holds the landings of one design)."""
-        return f"{prefix}_{digest(dict(design))[:8]}"
+    def store_name(prefix: str, design: Mapping[str, float], seed: int) -> str:
+        """A Monte Carlo's directory: one per design and seed (a store holds one design's landings
+        of one seed; a larger N extends it, a smaller one reads its prefix)."""
+        return f"{prefix}_{digest(dict(design))[:8]}_seed{seed}"
 
     def montecarlo(self, prefix: str, design: Mapping[str, float], samples: int, seed: int,
                    sequential: bool):
         from .robust import planned_looks, run_montecarlo
 
         looks = planned_looks(samples) if sequential else None
-        return run_montecarlo(apply_design(self.cfg, design), samples, out_dir=self.root / self.store_name(prefix, design),
-                              seed=seed, workers=self.workers, looks=looks, target=self.target)
+        out_dir = self.root / self.store_name(prefix, design, seed)
+        return run_montecarlo(apply_design(self.cfg, design), samples, out_dir=out_dir, seed=seed,
+                              workers=self.workers, looks=looks, target=self.target)
 
     def land(self, design: Mapping[str, float]) -> Callable[[np.ndarray], list[dict]]:
         from .robust import land_conditions
@@ -485,7 +506,7 @@ def _run_round(ctx: _Context, r: int, beta: float, design: Mapping[str, float], 
     if not new or earlier is None:
         return out
     conditions = {**earlier, **new}
-    fit_rows, optimum, verification = _co_round(ctx, r, conditions, inputs)
+    fit_rows, optimum, verification = _co_round(ctx, r, conditions, ctx.study_inputs)
     candidate = verification.chosen_candidate
     out.all_conditions, out.fit, out.front = list(conditions), fit_rows, optimum.F.tolist()
     out.co_wall_time = optimum.wall_time
@@ -504,16 +525,17 @@ def _run_round(ctx: _Context, r: int, beta: float, design: Mapping[str, float], 
 
 
 def _rounds(ctx: _Context, beta: float, p_design: float, start_design: Mapping[str, float],
-            start_mc: Mapping, start_records: Sequence[Mapping], inputs: dict) -> list[RobustRound]:
+            start_mc: Mapping, start_records: Sequence[Mapping]) -> tuple[list[RobustRound], str]:
     """SORA rounds (module docstring, steps 3-5) until a design converges and its check Monte
     Carlo agrees, or ``rounds`` COs and the analysis of the last design; a round whose CO finds no
-    verified design ends them too."""
+    verified design ends them too. Returns the rounds and why they stopped (:data:`STOPS`)."""
     rounds: list[RobustRound] = []
     design, check, records, previous, conditions = dict(start_design), dict(start_mc), list(start_records), [], {}
     for r in itertools.count(1):
         last = sum(1 for x in rounds if x.all_conditions) >= ctx.robust.rounds
         ctx.say(f"robust round {r}" + (" (the analysis of the last design)" if last else f" (beta {beta:.3f})"))
-        round_inputs = {**inputs, "round": r, "beta": beta, "start": design, "conditions": conditions,
+        round_inputs = {**ctx.study_inputs, "settings": ctx.robust.round_inputs(), "round": r, "beta": beta,
+                        "start": design, "conditions": conditions,
                         "previous": [p["u"] for p in previous], "analysis_only": last}
         name = f"{ROBUST_DIR}/round{r}.json"
         stored = ctx.study.read(name, RobustRound)
@@ -527,18 +549,35 @@ def _rounds(ctx: _Context, beta: float, p_design: float, start_design: Mapping[s
         rounds.append(result)
         if result.converged:
             raised = calibrated_beta(beta, p_design, check, ctx.target)
-            if raised is None or last or raised > BETA_MAX:
-                break
+            if raised is None:
+                return rounds, "converged"
+            if last or raised > BETA_MAX:
+                return rounds, "check fails"
             ctx.say(f"  round {r}: converged, but its Monte Carlo fails {check['failures']} of "
                     f"{check['samples']} landings: FORM's index is optimistic here; beta {beta:.3f} -> {raised:.3f}")
             beta = raised
             continue
-        if result.design is None or last:
-            break
+        if last:
+            return rounds, "rounds used up"
+        if result.design is None:
+            return rounds, "no verified design"
         design, check, previous = result.design, result.montecarlo, result.mpps
         conditions = {**conditions, **result.conditions}
-        records = _records(ctx, ctx.store_name(f"round{r}/check", design)) or records
-    return rounds
+        records = _records(ctx, ctx.store_name(f"round{r}/check", design, ctx.robust.check_seed)) or records
+    raise AssertionError("unreachable: the rounds end at the analysis after the last CO")
+
+
+#: Why the rounds stopped (RobustStudy.stop), in the report's words.
+STOPS = {
+    "converged": "converged: no most probable point on the beta-ball breaks a requirement, and the design's "
+                 "own Monte Carlo agrees",
+    "check fails": "stopped: the searches find no broken point, yet the design's own Monte Carlo fails it "
+                   "(beta at its limit, or no round left): the searches miss failures the Monte Carlo shows",
+    "rounds used up": "stopped: every round used, and the last design still breaks a requirement on the "
+                      "beta-ball",
+    "no verified design": "stopped: the last round's CO found no design that met every requirement in real "
+                          "landings; the final design is the previous round's",
+}
 
 
 #: The reliability index does not grow past this (P(fail) 1e-9 by FORM): a design that still
@@ -603,9 +642,11 @@ def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSett
         raise RlvError(f"{study.path}: the two-condition {robust.algorithm.upper()} optimum met no requirement "
                        "set in real landings; the robust stage needs a verified design to start from")
     beta, p_design = design_index(ctx.target, robust)
-    inputs = {**_surrogate_inputs(study), "start": start.chosen.design, "robust": robust.to_dict(),
-              "co": settings.co_inputs(), "max_candidates": settings.max_candidates, "target": ctx.target}
-    result = study.cached(ROBUST_SUMMARY, RobustStudy, inputs, lambda: _stage(ctx, beta, p_design, start, inputs),
+    # each step is keyed on what it uses: a CO on the study and its conditions, a round on these and
+    # the round's settings, the summary on everything
+    ctx.study_inputs = {**_surrogate_inputs(study), "co": settings.co_inputs(), "max_candidates": settings.max_candidates}
+    inputs = {**ctx.study_inputs, "start": start.chosen.design, "robust": robust.to_dict(), "target": ctx.target}
+    result = study.cached(ROBUST_SUMMARY, RobustStudy, inputs, lambda: _stage(ctx, beta, p_design, start),
                           reused=reused)
     _figures(ctx, result, start)
     return result
@@ -654,31 +695,29 @@ def _figures(ctx: _Context, result: RobustStudy, start: OptimizeStudy) -> dict[s
         for name, (mc, label) in montecarlos.items()})
 
 
-def _stage(ctx: _Context, beta: float, p_design: float, start: OptimizeStudy, inputs: dict) -> RobustStudy:
+def _stage(ctx: _Context, beta: float, p_design: float, start: OptimizeStudy) -> RobustStudy:
     began = time.perf_counter()
     ctx.say("Monte Carlo of the baseline and of the two-condition optimum")
     base_mc = _side_by_side(ctx, "montecarlo_baseline", design_vector(ctx.cfg))
     start_mc = _side_by_side(ctx, "montecarlo_start", start.chosen.design)
     ctx.say(f"robust rounds design for P(fail) {100 * p_design:.3f} % (beta {beta:.3f}), so that "
             f"{ctx.robust.acceptance_samples} fresh landings accept it with probability {ctx.robust.power:g}")
-    rounds = _rounds(ctx, beta, p_design, start.chosen.design, start_mc.to_dict(), start_mc.records, inputs)
+    rounds, stop = _rounds(ctx, beta, p_design, start.chosen.design, start_mc.to_dict(), start_mc.records)
+    ctx.say(STOPS[stop])
     final_round = _final(rounds)
     label = f"{ctx.robust.algorithm.upper()}"
-    if final_round:
-        candidate = rounds[final_round - 1].candidate
-        final_label = f"robust optimum (round {final_round})"
-    else:
-        candidate = start.chosen.to_dict()
-        final_label = f"two-condition {label} optimum, unchanged by the rounds"
+    candidate = rounds[final_round - 1].candidate if final_round else start.chosen.to_dict()
     ctx.say(f"acceptance Monte Carlo of the final design on {ctx.robust.acceptance_samples} fresh landings")
     accepted = _acceptance(ctx, candidate["design"])
+    where = f"round {final_round}" if final_round else f"the two-condition {label} optimum, unchanged by the rounds"
+    final_label = f"robust optimum ({where})" if accepted.meets_target else f"final design ({where}), refused"
     base = start.baseline
     return RobustStudy(
         settings=ctx.robust.to_dict(), target=ctx.target, design_probability=p_design, beta=beta,
         baseline=DesignSummary("baseline", dict(base.design), base_mc.to_dict(), dict(base.geometry),
                                dict(base.landings)),
         start=_summary(f"two-condition {label} optimum", start.chosen.design, start_mc, start.chosen.to_dict()),
-        rounds=rounds, converged=bool(rounds and rounds[-1].converged), final_round=final_round,
+        rounds=rounds, stop=stop, converged=stop == "converged", final_round=final_round,
         final=_summary(final_label, candidate["design"], accepted, candidate),
         wall_time=time.perf_counter() - began)
 

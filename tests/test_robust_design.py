@@ -8,6 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from rlv_mujoco.cli import app
+from rlv_mujoco.errors import RlvError
 from rlv_mujoco.robust_design import (ROBUST_QUICK, ROBUST_SUMMARY, RobustSettings, RobustStudy, _conditions,
                                       calibrated_beta, comparison_rows, design_index)
 from rlv_mujoco.study import StudyDir
@@ -75,6 +76,43 @@ def test_the_monte_carlos_judge_every_design(robust_study):
         assert (out / figure).stat().st_size > 1000
 
 
+def test_the_report_section_says_what_the_stage_stored(robust_study):
+    from rlv_mujoco.report import robust_lines
+    from rlv_mujoco.robust_design import STOPS
+
+    out, _output, _payload = robust_study
+    result = StudyDir(out).read(ROBUST_SUMMARY, RobustStudy)
+    text = "\n".join(robust_lines(result))
+    assert STOPS[result.stop] in text and result.final.label in text and "**NOT accepted" in text
+    for row in comparison_rows(result):  # each design's count, seed and bound, as stored
+        assert f"| {row['label']} | {row['failures']} / {row['samples']} (seed {row['seed']}) |" in text
+        assert f"{100 * row['p_fail_upper']:.3f} %" in text
+    for rnd in result.rounds:  # one row per round, its conditions in full (they can be landed again)
+        assert f"| {rnd.round} | {rnd.beta:.3f} |" in text
+        for table in rnd.conditions.values():
+            assert f"pitch {table['pitch_deg']:.2f} deg toward {table['pitch_heading_deg']:.1f} deg" in text
+
+
+def test_a_new_acceptance_seed_lands_only_the_acceptance(robust_study, tmp_path):
+    import shutil
+    from dataclasses import replace
+
+    from rlv_mujoco.robust_design import ROBUST_QUICK, robust_design
+
+    out, _output, _payload = robust_study
+    copy = tmp_path / "study"
+    shutil.copytree(out, copy)
+    before = {p.name: p.stat().st_mtime_ns for p in (copy / "robust").glob("round*.json")}
+    said = []
+    result = robust_design(copy, settings=StudyDir(copy).settings(), robust=replace(ROBUST_QUICK, acceptance_seed=7),
+                           workers=1, log=said.append)
+    assert result.final.montecarlo["seed"] == 7 and result.final.montecarlo["samples"] == 200
+    # the rounds, their searches and COs are reused: none of them ran again
+    assert {p.name: p.stat().st_mtime_ns for p in (copy / "robust").glob("round*.json")} == before
+    assert not [line for line in said if "failure at beta" in line or "CO with" in line]
+    assert len(list((copy / "robust").glob("acceptance_*_seed7"))) == 1
+
+
 def test_a_rerun_reuses_the_stage(robust_study):
     out, _output, _payload = robust_study
     before = (out / ROBUST_SUMMARY).stat().st_mtime_ns
@@ -119,9 +157,10 @@ def test_conditions_keep_the_broken_points_beyond_the_tolerance_one_per_neighbou
     kept = _conditions(2, points, merge_distance=0.1, converged_margin=0.005)
     assert list(kept) == ["r2_clearance", "r2_stroke"] and kept["r2_stroke"]["v_vertical"] == pytest.approx(1.99)
     assert _conditions(2, points, merge_distance=0.1, converged_margin=0.2) == {}
-    bad = ("power", 1.0), ("converged_margin", 0.0), ("rounds", 0)
+    bad = (("power", 1.0), ("converged_margin", 0.0), ("rounds", 0), ("check_seed", -1), ("merge_distance", 0.0),
+           ("acceptance_seed", 1))  # the check's seed: the acceptance would land what the rounds saw
     for name, value in bad:
-        with pytest.raises(Exception, match=f"robust.{name}"):
+        with pytest.raises(RlvError, match=f"robust.{name}"):
             RobustSettings(**{name: value})
 
 
