@@ -63,6 +63,9 @@ __all__ = ["RobustSettings", "ROBUST_FULL", "ROBUST_QUICK", "RobustRound", "Robu
 
 ROBUST_DIR = "robust"
 ROBUST_SUMMARY = "robust.json"
+#: The search's version in its cache key: 2 answers with the worst landing made inside the ball (1
+#: kept only where SLSQP ended, and lost a search that stopped just outside it).
+MPP_SEARCH = 2
 #: The requirements of a most probable failure condition's subject: every landing requirement.
 MPP_REQUIREMENTS = ("c_min", "s_max", "a_max", "stable")
 
@@ -307,7 +310,7 @@ def _mpps(ctx: _Context, r: int, beta: float, design: Mapping[str, float], recor
     round_dir.path.mkdir(parents=True, exist_ok=True)
     inputs = {"config": ctx.cfg.digest(), "design": dict(design), "beta": beta, "requirements": names,
               "records": digest([[x.get(k) for k in ("sample", "s_max", "c_min", "a_max")] for x in records]),
-              "previous": [p["u"] for p in previous], "explore": ctx.robust.mpp_explore,
+              "previous": [p["u"] for p in previous], "explore": ctx.robust.mpp_explore, "search": MPP_SEARCH,
               "maxiter": ctx.robust.mpp_maxiter}
 
     def compute() -> _MppStep:

@@ -81,6 +81,27 @@ def test_exploration_finds_the_higher_of_two_peaks(reference_cfg):
     assert explored.value > 0.155 and np.linalg.norm(explored.u - high) < 0.1
 
 
+def test_a_search_cut_short_answers_with_the_worst_point_it_landed_inside_the_ball(reference_cfg):
+    # the linear limit state again, SLSQP stopped after 2 iterations: wherever it ends (inside,
+    # or just outside the ball), the answer is the worst landing made inside the ball
+    n = len(reference_cfg.dispersion.varied)
+    a = np.zeros(n)
+    a[0], a[5] = 0.6, 0.8
+    asked = []
+    land, _ = _lander(reference_cfg, lambda u: 0.12 + 0.01 * a @ u)
+
+    def recording(X):
+        asked.extend(to_standard(reference_cfg.dispersion, np.asarray(X)))
+        return land(X)
+
+    start = np.full(n, BETA / np.sqrt(n))
+    mpp = most_probable_point(reference_cfg, "stroke", BETA, [start], land=recording, maxiter=2)
+    inside = [u for u in asked if u @ u <= BETA * BETA * (1 + 1e-6)]
+    assert np.linalg.norm(mpp.u) <= BETA * (1 + 1e-6)
+    assert mpp.value == pytest.approx(max(0.12 + 0.01 * a @ u for u in inside), abs=1e-9)
+    assert mpp.value > 0.12 + 0.01 * a @ start + 1e-3  # it moved on from its start
+
+
 def test_an_untrusted_landing_counts_as_broken(reference_cfg):
     n = len(reference_cfg.dispersion.varied)
 

@@ -141,6 +141,21 @@ class _Searcher:
         return float(v[0]), grad
 
 
+def _worst_inside(searcher: _Searcher, beta: float) -> tuple[np.ndarray, float]:
+    """The worst landing made so far inside the ball (the starts, every SLSQP iterate and its
+    difference points): the search's answer is the worst point it landed, not only where SLSQP
+    ended."""
+    best_u, best = None, -np.inf
+    for key, violation in searcher.cache.items():
+        u = np.array(key)
+        if float(u @ u) > beta * beta * (1 + 1e-9):
+            continue
+        violation = UNTRUSTED_VIOLATION if not np.isfinite(violation) else violation
+        if violation > best:
+            best_u, best = u, float(violation)
+    return best_u, best
+
+
 def most_probable_point(cfg: Config, requirement: str, beta: float, starts: Sequence[np.ndarray], *,
                         land: Callable[[np.ndarray], list[dict]], maxiter: int = 15, explore: int = 0,
                         local_starts: int = 2, seed: int = 0) -> MostProbablePoint:
@@ -169,20 +184,17 @@ def most_probable_point(cfg: Config, requirement: str, beta: float, starts: Sequ
     starts = [candidates[i] for i in order[:max(1, int(local_starts))]]
     scale = max(abs(REQUIREMENTS[requirement].limit_value(cfg.requirements)), 1e-12)
     sphere = {"type": "ineq", "fun": lambda u: beta * beta - float(u @ u), "jac": lambda u: -2.0 * u}
-    best_u, best, history = None, -np.inf, []
+    history = []
     for u0 in starts:
-        u0 = np.asarray(u0, float)
         # relative to the limit, so that ftol means the same for a stroke and an acceleration
-        result = minimize(lambda u: -searcher.value_and_gradient(u)[0] / scale, u0,
+        result = minimize(lambda u: -searcher.value_and_gradient(u)[0] / scale, np.asarray(u0, float),
                           jac=lambda u: -searcher.value_and_gradient(u)[1] / scale, method="SLSQP",
                           constraints=[sphere], options={"maxiter": int(maxiter), "ftol": 1e-7})
-        candidates = [u0, result.x] if float(result.x @ result.x) <= beta * beta * (1 + 1e-6) else [u0]
-        for u in candidates:
-            violation = searcher.violations(u[None, :])[0]
-            violation = UNTRUSTED_VIOLATION if not np.isfinite(violation) else violation
-            if violation > best:
-                best_u, best = u, violation
-        history.append(float(best))
+        # SLSQP stopped by maxiter may end just outside the ball: land its radial projection
+        x, radius = result.x, float(np.linalg.norm(result.x))
+        searcher.violations((x * min(1.0, beta / radius) if radius > 0 else x)[None, :])
+        history.append(_worst_inside(searcher, beta)[1])
+    best_u, best = _worst_inside(searcher, beta)
     record = searcher.records[tuple(np.round(best_u, 12))]
     rule = REQUIREMENTS[requirement]
     duration = cfg.condition_space.duration if cfg.condition_space is not None else DEFAULT_DURATION
