@@ -324,3 +324,26 @@ def test_pin_areas_reach_the_dynamics_subjects_of_the_co(pinned):
     subjects = {s.name: [problem.names[i] for i in s.variables] for s in problem.co.subjects}
     assert subjects["kinematics"] == ["a_x", "c_y"]
     assert subjects["dynamics_cond1"] == subjects["dynamics_cond2"] == list(cfg.design_space)
+
+
+def test_pin4_config_is_the_reference_vehicle_with_the_pin(reference_path):
+    """configs/pin4.toml (docs/damper.md, "Under the robust requirement") differs from the reference
+    only by its pin and its design space: the same vehicle, conditions, requirements, dispersion."""
+    pin4 = load_config(reference_path.parent / "pin4.toml")
+    reference = load_config(reference_path)
+    raw, ref_raw = dict(pin4.raw), dict(reference.raw)
+    assert set(raw) == set(ref_raw)
+    for section in ref_raw:
+        if section not in ("damper", "design_space"):
+            assert raw[section] == ref_raw[section], section
+    damper = dict(raw["damper"])
+    profile = damper.pop("orifice_profile")
+    assert damper == ref_raw["damper"]
+    assert [s for s, _ in profile] == pytest.approx([0.0, 0.16 / 3, 0.32 / 3, 0.16], abs=1e-15)
+    assert all(area == reference.damper.orifice_comp for _, area in profile)  # its own design is the baseline
+    assert pin4.dispersion is not None and pin4.requirements.failure_probability_max == 0.0027
+    names = [f"orifice_area_{j}" for j in range(4)]
+    assert list(pin4.design_space) == ["a_x", "a_y", "b_y", "c_x", "c_y", "p0", *names, "orifice_ext"]
+    start, ref_start = design_vector(pin4), design_vector(reference)
+    assert start == {**{k: ref_start[k] for k in ("a_x", "a_y", "b_y", "c_x", "c_y", "p0")},
+                     **{n: 7.2e-5 for n in names}, "orifice_ext": 3.0e-5}
