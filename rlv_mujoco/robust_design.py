@@ -539,7 +539,7 @@ def _rounds(ctx: _Context, beta: float, p_design: float, start_design: Mapping[s
         ctx.say(f"robust round {r}" + (" (the analysis of the last design)" if last else f" (beta {beta:.3f})"))
         round_inputs = {**ctx.study_inputs, "settings": ctx.robust.round_inputs(), "round": r, "beta": beta,
                         "start": design, "conditions": conditions,
-                        "previous": [p["u"] for p in previous], "analysis_only": last}
+                        "previous": [p["u"] for p in previous], "analysis_only": last, "search": MPP_SEARCH}
         name = f"{ROBUST_DIR}/round{r}.json"
         stored = ctx.study.read(name, RobustRound)
         if stored is not None and stored.inputs == jsonable(round_inputs):
@@ -648,7 +648,8 @@ def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSett
     # each step is keyed on what it uses: a CO on the study and its conditions, a round on these and
     # the round's settings, the summary on everything
     ctx.study_inputs = {**_surrogate_inputs(study), "co": settings.co_inputs(), "max_candidates": settings.max_candidates}
-    inputs = {**ctx.study_inputs, "start": start.chosen.design, "robust": robust.to_dict(), "target": ctx.target}
+    inputs = {**ctx.study_inputs, "start": start.chosen.design, "robust": robust.to_dict(), "target": ctx.target,
+              "search": MPP_SEARCH}
     result = study.cached(ROBUST_SUMMARY, RobustStudy, inputs, lambda: _stage(ctx, beta, p_design, start),
                           reused=reused)
     _figures(ctx, result, start)
