@@ -6,7 +6,7 @@ ASA gets exactly the evaluations dual_annealing actually used, so ASA never gets
 final error is ``f(x) - f*`` (f* = 0 for all three). ASA is run with its default polish
 (L-BFGS-B, counted) and without it, to show what the annealing alone does.
 
-    /work/venv/bin/python benchmarks/asa_bench.py [--seeds 10] [--budgets-per-dim 200 2000]
+    python benchmarks/asa_bench.py [--seeds 10] [--budgets-per-dim 200 2000]
 
 Writes a markdown section to benchmarks/results/asa.md; ``run()`` returns the same markdown
 (benchmarks/optimizers.py calls it).

@@ -12,7 +12,7 @@ as the whole fit of every response. Measured side by side in one run:
 If DIR/validation/n50-seed1 exists (``fit_doe(DIR, validate=50)``), both sets are also scored
 on those 50 fresh simulated designs. Validation simulations are never timed here.
 
-    /work/venv/bin/python benchmarks/fit_speed.py [/work/runs/reference] [--repeats 3]
+    python benchmarks/fit_speed.py [runs/reference] [--repeats 3]
 
 Writes a markdown section to benchmarks/results/fit.md.
 """
@@ -46,7 +46,7 @@ def timed_fit(data, workers, estimator):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("doe_dir", nargs="?", default="/work/runs/reference")
+    parser.add_argument("doe_dir", nargs="?", default="runs/reference")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "fit.md"))
     args = parser.parse_args()

@@ -19,7 +19,7 @@ the seeds (scipy.stats.mannwhitneyu); a difference is called only when p < 0.05.
 If benchmarks/asa_bench.py exists, its ``run()`` (ASA against dual_annealing) is called and its
 markdown appended.
 
-    /work/venv/bin/python benchmarks/optimizers.py [--seeds 10] [--budgets 5000 10000]
+    python benchmarks/optimizers.py [--seeds 10] [--budgets 5000 10000]
         [--workers 2] [--skip-asa]
 
 Writes benchmarks/results/amga.md.

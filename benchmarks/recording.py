@@ -10,7 +10,7 @@ the landing blueprint, which is rerun's fixed cost per recording before any data
 The one-off cost of importing rerun in a fresh process is measured separately (subprocesses),
 since it is paid once per process, not per landing.
 
-    /work/venv/bin/python benchmarks/recording.py [--runs 9] [--condition cond1]
+    python benchmarks/recording.py [--runs 9] [--condition cond1]
 
 Writes a markdown section to benchmarks/results/recording.md.
 """

@@ -5,7 +5,7 @@ imported. The response is synthetic but shaped like a landing response (peak bod
 against the 7 reference design variables: strong damper effect, geometry interactions, a smooth
 bump and 0.3 % simulation-like noise). Inputs are an LHS over the reference design-space bounds.
 
-    /work/venv/bin/python benchmarks/surrogate_fit.py [--repeats 3] [--samples 2000]
+    python benchmarks/surrogate_fit.py [--repeats 3] [--samples 2000]
 
 Writes a markdown section to benchmarks/results/surrogate.md.
 """
