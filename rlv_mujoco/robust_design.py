@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import itertools
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -206,7 +207,6 @@ class RobustStudy(StepResult):
     start: DesignSummary
     rounds: list[RobustRound]
     stop: str
-    converged: bool
     final_round: int
     final: DesignSummary
     wall_time: float
@@ -219,8 +219,13 @@ class RobustStudy(StepResult):
     def robust(self) -> DesignSummary | None:
         return self.final if self.accepted else None
 
+    @property
+    def converged(self) -> bool:
+        return self.stop == "converged"
+
     def content(self) -> dict:
         out = super().content()
+        out["converged"] = self.converged  # said in the JSON too, for a reader without STOPS
         for name in ("baseline", "start", "final"):
             out[name] = getattr(self, name).to_dict()
         out["rounds"] = [r.to_dict() for r in self.rounds]
@@ -246,7 +251,6 @@ class _Context:
                  log: Callable[[str], None]):
         self.study, self.settings, self.robust, self.workers, self.say = study, settings, robust, workers, log
         self.pool = None  # a process pool while a most-probable-point search runs
-        self.study_inputs: dict = {}  # what the study's steps were computed from (robust_design)
         self.cfg = study.config()
         if self.cfg.dispersion is None:
             raise RlvError(f"{study.path}: its config has no [dispersion]; the robust stage needs one")
@@ -268,6 +272,15 @@ class _Context:
         out_dir = self.root / self.store_name(prefix, design, seed)
         return run_montecarlo(apply_design(self.cfg, design), samples, out_dir=out_dir, seed=seed,
                               workers=self.workers, looks=looks, target=self.target)
+
+    @functools.cached_property
+    def study_inputs(self) -> dict:
+        """What the study's steps were computed from: a CO of the stage is keyed on these and its
+        conditions, a round on these and its own settings, the summary on everything."""
+        from .reproduce import _surrogate_inputs
+
+        settings = self.settings
+        return {**_surrogate_inputs(self.study), "co": settings.co_inputs(), "max_candidates": settings.max_candidates}
 
     def land(self, design: Mapping[str, float]) -> Callable[[np.ndarray], list[dict]]:
         from .robust import land_conditions
@@ -634,7 +647,8 @@ def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSett
     ``start``: the two-condition optimum to start from (default: `rlv optimize DIR`'s, with
     ``robust.algorithm``, computed or reused)."""
     from .parallel import check_workers, default_workers
-    from .reproduce import _surrogate_inputs, optimize_study
+    from .reproduce import optimize_study
+
     workers = check_workers(default_workers() if workers is None else workers)
     study = StudyDir(doe_dir)
     ctx = _Context(study, settings, robust, workers, log or (lambda message: None))
@@ -645,9 +659,6 @@ def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSett
         raise RlvError(f"{study.path}: the two-condition {robust.algorithm.upper()} optimum met no requirement "
                        "set in real landings; the robust stage needs a verified design to start from")
     beta, p_design = design_index(ctx.target, robust)
-    # each step is keyed on what it uses: a CO on the study and its conditions, a round on these and
-    # the round's settings, the summary on everything
-    ctx.study_inputs = {**_surrogate_inputs(study), "co": settings.co_inputs(), "max_candidates": settings.max_candidates}
     inputs = {**ctx.study_inputs, "start": start.chosen.design, "robust": robust.to_dict(), "target": ctx.target,
               "search": MPP_SEARCH}
     result = study.cached(ROBUST_SUMMARY, RobustStudy, inputs, lambda: _stage(ctx, beta, p_design, start),
@@ -721,7 +732,7 @@ def _stage(ctx: _Context, beta: float, p_design: float, start: OptimizeStudy) ->
         baseline=DesignSummary("baseline", dict(base.design), base_mc.to_dict(), dict(base.geometry),
                                dict(base.landings)),
         start=_summary(f"two-condition {label} optimum", start.chosen.design, start_mc, start.chosen.to_dict()),
-        rounds=rounds, stop=stop, converged=stop == "converged", final_round=final_round,
+        rounds=rounds, stop=stop, final_round=final_round,
         final=_summary(final_label, candidate["design"], accepted, candidate),
         wall_time=time.perf_counter() - began)
 
