@@ -237,6 +237,7 @@ def landing_rows(result, cfg) -> list[tuple[str, str, str]]:
     return rows
 
 
+ConditionOpt = Annotated[str, typer.Option("-c", "--condition", help="A condition name under [conditions]")]
 TimestepOpt = Annotated[Optional[float], typer.Option(help="Integration timestep, s (default: the model's)")]
 
 
@@ -252,7 +253,7 @@ def _timestep(timestep: float | None) -> float:
 @command(outputs=("rrd", "plot"))
 def simulate(
     config: ConfigArg,
-    condition: Annotated[str, typer.Option("-c", "--condition", help="A condition name under [conditions]")],
+    condition: ConditionOpt,
     set_: SetOpt = None,
     json_: JsonOpt = None,
     rrd: Annotated[Optional[Path], typer.Option(help="Also record the landing for the rerun viewer")] = None,
@@ -288,7 +289,7 @@ def simulate(
 @command(outputs=("plot",))
 def compare(
     config: ConfigArg,
-    condition: Annotated[str, typer.Option("-c", "--condition", help="A condition name under [conditions]")],
+    condition: ConditionOpt,
     set_: SetOpt = None,
     json_: JsonOpt = None,
     plot: Annotated[Optional[Path], typer.Option(help="Both landings on one figure, FILE.png")] = None,
