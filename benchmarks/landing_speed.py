@@ -18,6 +18,7 @@ import mujoco
 from rlv_mujoco.config import load_config
 from rlv_mujoco.landing import initial_state, simulate
 from rlv_mujoco.vehicle import TIMESTEP, build
+from machine import cpu_name  # benchmarks/machine.py, beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -50,7 +51,7 @@ def main() -> None:
         bare.append(bare_stepping(cfg, "cond1"))
     med = statistics.median
     ratios = [f / b for f, b in zip(full, bare)]
-    cpu = subprocess.run(["sh", "-c", "lscpu | grep 'Model name' | sed 's/.*: *//'"], capture_output=True, text=True).stdout.strip()
+    cpu = cpu_name()
     lines = [
         "## Landing speed (issue 2)",
         "",

@@ -23,6 +23,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from machine import cpu_name  # benchmarks/machine.py, beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "montecarlo.md"
@@ -30,13 +31,6 @@ RESULTS = ROOT / "benchmarks" / "results" / "montecarlo.md"
 
 def _load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
-
-
-def _cpu() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines() if Path("/proc/cpuinfo").exists() else []:
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown CPU"
 
 
 def _landing_seconds(out: Path) -> tuple[float, float]:
@@ -92,7 +86,7 @@ def main() -> None:
     idle = statistics.median(cpus) / args.workers + statistics.median(resumes)
     lines = [
         "## Monte Carlo throughput (benchmarks/montecarlo.py)", "",
-        f"Machine: {platform.machine()}, {_cpu()}, {os.cpu_count()} CPUs; Python {platform.python_version()}; "
+        f"Machine: {platform.machine()}, {cpu_name()}, {os.cpu_count()} CPUs; Python {platform.python_version()}; "
         f"{started}. The machine is shared with other engineers' jobs: the load average before each run "
         "is in the table (above 2 means the 2 cores were also busy with other work).", "",
         f"`rlv montecarlo configs/reference.toml --samples {args.samples} --workers {args.workers} --out DIR` "

@@ -19,7 +19,6 @@ import os
 import platform
 import resource
 import statistics
-import subprocess
 import time
 from pathlib import Path
 
@@ -29,6 +28,7 @@ import numpy as np
 from rlv_mujoco.config import load_config, with_overrides
 from rlv_mujoco.doe import evaluate_sample, make_batches, make_plan, run_local
 from rlv_mujoco.native_model import rollout_landings
+from machine import cpu_name  # benchmarks/machine.py, beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 CONDITIONS = ["cond1", "cond2"]
@@ -111,8 +111,7 @@ def main() -> None:
     failed = {p: sum(row["status"] != "ok" for row in rows[p]) for p in rows}
     rate = {p: landings / med(times[p]) for p in times}
     agree, worst = agreement(rows["callbacks"], rows["native"])
-    cpu = subprocess.run(["sh", "-c", "lscpu | grep 'Model name' | sed 's/.*: *//'"], capture_output=True,
-                         text=True).stdout.strip()
+    cpu = cpu_name()
     lines = [
         "## Native model through mujoco.rollout vs the callback path's process pool (benchmarks/native_rollout.py)",
         "",

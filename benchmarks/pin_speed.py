@@ -14,7 +14,6 @@ import argparse
 import os
 import platform
 import statistics
-import subprocess
 import time
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import numpy as np
 
 from rlv_mujoco.config import load_config, with_overrides
 from rlv_mujoco.landing import simulate
+from machine import cpu_name  # benchmarks/machine.py, beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,8 +67,7 @@ def main() -> None:
 
 def report(rows: dict, repeats: int, load_start, load_end) -> list[str]:
     med = statistics.median
-    cpu = subprocess.run(["sh", "-c", "lscpu | grep 'Model name' | sed 's/.*: *//'"], capture_output=True,
-                         text=True).stdout.strip()
+    cpu = cpu_name()
     lines = [
         "## A metering pin's cost (benchmarks/pin_speed.py, issue 15)",
         "",
