@@ -17,7 +17,7 @@ from pathlib import Path
 
 from rlv_mujoco.conditions import sweep, tipping_boundary, write_critical_conditions
 from rlv_mujoco.config import load_config
-from rlv_mujoco.report import plot_sweep, plot_tipping_boundary
+from rlv_mujoco.figures import plot_sweep, plot_tipping_boundary
 
 ROOT = Path(__file__).resolve().parents[1]
 

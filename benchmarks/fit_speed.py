@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rlv_mujoco.fitting import surrogate_estimator, training_data, fit_surrogates
-from rlv_mujoco.study import DOE, VALIDATION
+from rlv_mujoco.study.fit import surrogate_estimator, training_data, fit_surrogates
+from rlv_mujoco.study.results import DOE, VALIDATION
 from rlv_mujoco.surrogate import accuracy
 
 

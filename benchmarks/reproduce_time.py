@@ -2,7 +2,7 @@
 
     python benchmarks/reproduce_time.py --out DIR [--quick] [--no-robust] [--workers K] [--results FILE]
 
-Runs :func:`rlv_mujoco.reproduce.reproduce` into DIR (resuming whatever DIR already holds: steps
+Runs :func:`rlv_mujoco.study.pipeline.reproduce` into DIR (resuming whatever DIR already holds: steps
 reused from an earlier run are listed as such and their time is that run's, read from their
 JSON) and appends a markdown section to FILE (default benchmarks/results/reproduce.md) with the
 machine, date, load average and the time of each step.
@@ -20,8 +20,9 @@ from pathlib import Path
 
 from rlv_mujoco import study
 from rlv_mujoco.config import load_config
-from rlv_mujoco.reproduce import FULL, QUICK, reproduce
-from rlv_mujoco.robust_design import ROBUST_FULL, ROBUST_QUICK
+from rlv_mujoco.study.results import FULL, QUICK
+from rlv_mujoco.study.pipeline import reproduce
+from rlv_mujoco.study.results import ROBUST_FULL, ROBUST_QUICK
 
 ROOT = Path(__file__).resolve().parents[1]
 

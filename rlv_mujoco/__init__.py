@@ -21,7 +21,7 @@ import types
 _API = {"load_config": ".config", "geometry": ".geometry", "simulate": ".landing"}
 
 __all__ = ["load_config", "geometry", "simulate"]
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: E402  (re-exported)
 
 
 def _simulate(cfg, condition, **options):

@@ -7,12 +7,15 @@ takes the value from the user turns it into an RlvError naming the field.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["check_bounds", "r2_score", "finite_or_none", "jsonable"]
+__all__ = ["check_bounds", "r2_score", "finite_or_none", "jsonable", "digest", "file_digest"]
 
 
 def check_bounds(bounds: Any, n_variables: int | None = None, name: str = "bounds") -> np.ndarray:
@@ -74,3 +77,17 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, (float, np.floating)):
         return finite_or_none(value)
     return value
+
+
+def digest(value: Any) -> str:
+    """A short stable hash of JSON-able content (key order does not matter)."""
+    text = json.dumps(jsonable(value), sort_keys=True, allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def file_digest(*paths: Path) -> str:
+    """A short hash of the bytes of the files, in order."""
+    h = hashlib.sha256()
+    for path in paths:
+        h.update(Path(path).read_bytes())
+    return h.hexdigest()[:16]

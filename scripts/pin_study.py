@@ -44,13 +44,15 @@ sys.path.insert(0, str(ROOT))
 from rlv_mujoco.config import apply_design, config_from_dict, load_config  # noqa: E402
 from rlv_mujoco.configdoc import config_toml  # noqa: E402
 from rlv_mujoco.doe import run_doe  # noqa: E402
-from rlv_mujoco.fitting import fit_doe, load_surrogates  # noqa: E402
+from rlv_mujoco.study.fit import fit_doe, load_surrogates# noqa: E402
 from rlv_mujoco.geometry import geometry_batch  # noqa: E402
 from rlv_mujoco.landing import simulate  # noqa: E402
 from rlv_mujoco.optim.landing_problem import evaluate_design, requirement_checks  # noqa: E402
-from rlv_mujoco.report import markdown_table, plot_force_stroke  # noqa: E402
-from rlv_mujoco.reproduce import PAPER_CHANGES  # noqa: E402
-from rlv_mujoco.study import FIT, StudyDir  # noqa: E402
+from rlv_mujoco.study.report import markdown_table# noqa: E402
+from rlv_mujoco.figures import plot_force_stroke
+from rlv_mujoco.study.results import PAPER_CHANGES# noqa: E402
+from rlv_mujoco.study.results import FIT# noqa: E402
+from rlv_mujoco.study.directory import StudyDir
 
 #: The paper's optimum lets the clearance of its clearance-critical condition fall from 697.01 to
 #: 610.52 mm (-12.41 %) and keeps the stroke; with the four improvements of PAPER_CHANGES that is

@@ -6,7 +6,8 @@
 import json
 import sys
 
-from rlv_mujoco.robust_design import RobustStudy, comparison_rows
+from rlv_mujoco.study.results import RobustStudy
+from rlv_mujoco.study.robust import comparison_rows
 
 
 def pct(value):

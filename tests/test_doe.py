@@ -37,7 +37,7 @@ from rlv_mujoco.doe import (
     sensitivity_ranking,
 )
 from rlv_mujoco.errors import ConfigError, RlvError
-from rlv_mujoco.report import plot_main_effects
+from rlv_mujoco.figures import plot_main_effects
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS_DIR = Path(__file__).resolve().parent
@@ -395,7 +395,7 @@ def test_csv_export_has_every_row(tmp_path):
 def test_config_rebuilt_from_the_store_keeps_the_design_variable_order(tmp_path):
     """reference.toml lists p0 before orifice_comp (not alphabetical): the config a DOE stores
     must come back with the DOE's order, which the fits and the optimiser follow."""
-    from rlv_mujoco.study import StudyDir
+    from rlv_mujoco.study.directory import StudyDir
 
     cfg = reference_config()
     run_doe(cfg, tmp_path, samples=4, conditions=CONDITIONS, workers=1, evaluator=fake_evaluator,

@@ -8,7 +8,7 @@ import pytest
 
 from rlv_mujoco.config import with_overrides
 from rlv_mujoco.droptest import compare, droptest, read_measured_csv
-from rlv_mujoco.report import plot_droptest
+from rlv_mujoco.figures import plot_droptest
 from rlv_mujoco.errors import RlvError
 
 DURATION = 0.4  # s: the impact peaks are over by 0.2 s after a 0.1 m drop

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from rlv_mujoco.cli import app
 from rlv_mujoco.config import load_config
 from rlv_mujoco.doe import run_doe
-from rlv_mujoco.fitting import load_surrogates
+from rlv_mujoco.study.fit import load_surrogates
 
 from conftest import REFERENCE
 

@@ -13,7 +13,8 @@ import pytest
 from rlv_mujoco.config import load_config
 from rlv_mujoco.doe import DoeStore, run_doe
 from rlv_mujoco.errors import RlvError
-from rlv_mujoco.fitting import RESPONSES, fit_doe, load_surrogates, training_data
+from rlv_mujoco.study.fit import RESPONSES, fit_doe, load_surrogates, training_data
+from rlv_mujoco.study.report import draw_fit_figure
 from rlv_mujoco.surrogate import RBFSurrogate
 
 from conftest import REFERENCE
@@ -134,6 +135,9 @@ def test_validation_designs_are_fresh_scored_against_truth_and_reused(smooth_doe
             r2 = 1 - np.sum(error ** 2) / np.sum((true - true.mean()) ** 2)
             assert row["test_r2"] == pytest.approx(r2, rel=1e-9)
             assert row["test_r2"] > 0.9  # a smooth function is recovered from 60 samples
+    # the step draws nothing; its figure is drawn from the report, where fit.json says
+    assert not (smooth_doe / "fit_predicted_vs_actual.png").exists()
+    assert draw_fit_figure(report) == report.paths["figure"] == str(smooth_doe / "fit_predicted_vs_actual.png")
     assert (smooth_doe / "fit_predicted_vs_actual.png").stat().st_size > 10_000
     # rerun: refits, reuses every stored validation simulation
     CALLS.clear()

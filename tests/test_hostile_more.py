@@ -316,7 +316,8 @@ def test_a_refusal_tells_two_designs_apart(reference_cfg, tmp_path):
 
 def test_a_stored_step_of_another_code_version_is_computed_again(tmp_path, monkeypatch):
     from test_study import _front
-    from rlv_mujoco.study import ALL_AT_ONCE, AllAtOnce, StudyDir
+    from rlv_mujoco.study.results import ALL_AT_ONCE, AllAtOnce
+    from rlv_mujoco.study.directory import StudyDir
 
     study = StudyDir(tmp_path)
     calls: list[int] = []
@@ -335,7 +336,7 @@ def test_a_stored_step_of_another_code_version_is_computed_again(tmp_path, monke
     again = study.cached(ALL_AT_ONCE, AllAtOnce, {"seed": 1}, compute)
     assert len(calls) == 2 and json.loads(path.read_text())["code_version"] == again.code_version != "0.0.9+1"
 
-    import rlv_mujoco.study as study_module
+    import rlv_mujoco.study.directory as study_module
 
     monkeypatch.setitem(study_module.STEP_VERSIONS, "all_at_once", 2)  # a fix of the step bumps it
     study.cached(ALL_AT_ONCE, AllAtOnce, {"seed": 1}, compute)

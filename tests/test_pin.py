@@ -268,7 +268,7 @@ def test_doe_refuses_orifice_comp_beside_a_pin(pinned, tmp_path):
 def test_force_stroke_figure(tmp_path):
     from matplotlib.image import imread
 
-    from rlv_mujoco.report import plot_force_stroke
+    from rlv_mujoco.figures import plot_force_stroke
 
     t = np.linspace(0.0, math.pi, 400)
     stroke = 0.12 * np.sin(t)
@@ -280,8 +280,8 @@ def test_force_stroke_figure(tmp_path):
 
 def test_table12_carries_the_efficiency_when_the_landings_have_it():
     from rlv_mujoco.optim.landing_problem import Candidate
-    from rlv_mujoco.reproduce import comparison
-    from rlv_mujoco.study import Baseline
+    from rlv_mujoco.study.steps import comparison
+    from rlv_mujoco.study.results import Baseline
 
     def landings(a_max, eta):
         cond1 = {"a_max": a_max, "f_max": 1e5} | ({} if eta is None else {"eta": eta})

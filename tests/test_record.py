@@ -21,7 +21,7 @@ from rlv_mujoco import record
 from rlv_mujoco.config import load_config, with_overrides
 from rlv_mujoco.errors import RlvError
 from rlv_mujoco.landing import simulate
-from rlv_mujoco.report import plot_landing
+from rlv_mujoco.figures import plot_landing
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "reference.toml"
 RERUN_CLI = Path(sys.executable).with_name("rerun")

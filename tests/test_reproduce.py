@@ -12,8 +12,10 @@ from typer.testing import CliRunner
 from rlv_mujoco.cli import app
 from rlv_mujoco.landing import simulate
 from rlv_mujoco.optim.landing_problem import Candidate
-from rlv_mujoco.reproduce import PAPER_CHANGES, comparison, optimize_dir
-from rlv_mujoco.study import Baseline, StudyDir
+from rlv_mujoco.study.results import PAPER_CHANGES
+from rlv_mujoco.study.steps import comparison, optimize_dir
+from rlv_mujoco.study.results import Baseline
+from rlv_mujoco.study.directory import StudyDir
 
 runner = CliRunner()
 TINY = ["--quick", "--samples", "26", "--validate", "0", "--evals", "60", "-j", "1", "--no-robust"]

@@ -42,7 +42,8 @@ def test_an_entry_must_be_consistent():
 
 
 def test_every_list_of_responses_is_the_registry_s():
-    from rlv_mujoco import conditions, fitting
+    from rlv_mujoco import conditions
+    from rlv_mujoco.study import fit as fitting
     from rlv_mujoco.doe.evaluate import LANDING_COLUMNS
     from rlv_mujoco.landing import RESPONSE_KEYS
     from rlv_mujoco.optim.landing_problem import CONDITION_REQUIREMENTS, REQUIRED_RESPONSES

@@ -12,9 +12,9 @@ from typer.testing import CliRunner
 from rlv_mujoco.cli import app
 from rlv_mujoco.errors import RlvError
 from rlv_mujoco.robust.search import SearchSettings
-from rlv_mujoco.robust_design import (ROBUST_QUICK, ROBUST_SUMMARY, STOPS, RobustSettings, RobustStudy,
-                                      comparison_rows, design_index, robust_design)
-from rlv_mujoco.study import StudyDir
+from rlv_mujoco.study.results import ROBUST_QUICK, ROBUST_SUMMARY, STOPS, RobustSettings, RobustStudy
+from rlv_mujoco.study.robust import comparison_rows, design_index, robust_design
+from rlv_mujoco.study.directory import StudyDir
 
 runner = CliRunner()
 TINY = ["--quick", "--samples", "26", "--validate", "0", "--evals", "60", "-j", "1", "--no-robust"]
@@ -67,7 +67,7 @@ def test_the_monte_carlos_and_estimates_judge_every_design(robust_study):
 
 
 def test_the_report_section_says_what_the_stage_stored(robust_study):
-    from rlv_mujoco.report import robust_lines
+    from rlv_mujoco.study.report import robust_lines
 
     out, _output, _payload = robust_study
     result = StudyDir(out).read(ROBUST_SUMMARY, RobustStudy)

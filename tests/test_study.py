@@ -17,12 +17,13 @@ from rlv_mujoco.cli import app
 from rlv_mujoco.config import load_config
 from rlv_mujoco.doe import run_doe
 from rlv_mujoco.errors import RlvError
-from rlv_mujoco.fitting import fit_doe
+from rlv_mujoco.study.fit import fit_doe
 from rlv_mujoco.optim.co import CoHistory
 from rlv_mujoco.optim.landing_problem import Candidate, Check
-from rlv_mujoco.study import (
-    ALL_AT_ONCE, DOE, FULL, SURROGATES, AllAtOnce, Optimum, Stability, StudyDir, Verification,
+from rlv_mujoco.study.results import (
+    ALL_AT_ONCE, DOE, FULL, SURROGATES, AllAtOnce, Optimum, Stability, Verification,
 )
+from rlv_mujoco.study.directory import StudyDir
 from rlv_mujoco.surrogate import RBFSurrogate
 
 from conftest import REFERENCE

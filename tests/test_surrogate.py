@@ -11,7 +11,7 @@ import pytest
 from scipy.stats import qmc
 
 from rlv_mujoco.errors import RlvError
-from rlv_mujoco.report import plot_predicted_vs_actual
+from rlv_mujoco.figures import plot_predicted_vs_actual
 from rlv_mujoco.surrogate import RBFSurrogate, SurrogateSet, accuracy
 
 # deliberately not the unit cube, so the [0, 1] scaling is exercised

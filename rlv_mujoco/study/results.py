@@ -1,64 +1,53 @@
-"""The study layer: the typed result of every step and the one object that owns a study directory.
+"""The study's typed results: what every step computes, the settings it ran with, the names of
+the files it lands in, and the paper's reference changes. Imports no step (study/__init__.py
+maps the package).
 
 A study directory holds a DOE (``rlv doe --out DIR``) and what is computed from it:
 
     baseline.json                   the config's own design: geometry, cond1 and cond2 landings
     doe.sqlite, doe.csv             the DOE (resumes by itself)
-    surrogates.json/.npz, fit.json  the surrogates and their accuracy (rlv_mujoco.fitting)
+    surrogates.json/.npz, fit.json  the surrogates and their accuracy (study.fit)
     validation/                     the fresh designs the surrogates are tested on
     optimize_<algorithm>.json/.npz  a CO Pareto set, its subject histories and counts
     all_at_once.json                NSGA-II directly on objectives and all constraints
     verification_<algorithm>.json   candidates simulated for real, the chosen one
+    robust.json, robust/, robust_design.json  the robust stage (study.robust)
     reproduce.json, report.md, *.png  the summary, the tables and the figures
 
-:class:`StudyDir` is the only code that spells these names, reads and writes the step files and
-knows which config made the directory (:meth:`StudyDir.config`). Each step's result is a
-dataclass (:class:`Baseline`, :class:`Optimum`, :class:`AllAtOnce`, :class:`Verification`,
-:class:`OptimizeStudy`, :class:`ReproduceSummary`...) that loads from and dumps to the JSON
-the step writes; the keys are those ``--json`` prints.
-
-A cached step is three things: the digests of what it is computed from (its *inputs*: the
-config, the DOE's contents, the surrogate files, the step's settings), a ``compute`` function,
-and a typed result (a :class:`StepResult`). :meth:`StudyDir.cached` reuses the stored result
-only if it was computed from the same inputs and its own content is untouched (each file
-records a digest of it: an edited file is recomputed, not trusted); otherwise it computes and
-stores it. Adding a stage (say a Monte Carlo acceptance) is: a file name below, a
-``StepResult`` subclass, and one ``study.cached(FILE, Result, inputs, compute)`` call.
+Each step's result is a dataclass (:class:`Baseline`, :class:`Optimum`, :class:`AllAtOnce`,
+:class:`Verification`, :class:`OptimizeStudy`, :class:`RobustStudy`, :class:`ReproduceSummary`...)
+that loads from and dumps to the JSON the step writes; the keys are those ``--json`` prints.
+:class:`rlv_mujoco.study.directory.StudyDir` reads and writes them.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
-import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 
-from .config import Config, config_from_dict, load_config
-from .doe.store import CSV_NAME, DATABASE_NAME, DIGEST_COLUMN, DoeStore
-from .errors import RlvError
-from .numeric import jsonable
-from .optim.co import CoHistory
-from .optim.landing_problem import Candidate, Check
+from ..doe.store import CSV_NAME, DATABASE_NAME
+from ..errors import RlvError
+from ..numeric import digest, jsonable
+from ..optim.co import CoHistory
+from ..optim.landing_problem import Candidate, Check
+from ..robust.search import SearchSettings
 
 __all__ = [
     "BASELINE", "DOE", "DOE_CSV", "SURROGATES", "FIT", "FIT_FIGURE", "VALIDATION", "ALL_AT_ONCE",
     "REPRODUCE", "STATE", "REPORT", "FRONTS_FIGURE", "HISTORIES_FIGURE", "ALGORITHMS",
-    "MARGIN_RMSE", "ALPHA_MARGIN_DEG",
+    "MARGIN_RMSE", "ALPHA_MARGIN_DEG", "PAPER_CHANGES",
     "optimum_file", "front_file", "verification_file", "changes_figure",
-    "Settings", "FULL", "QUICK", "digest", "file_digest", "STEP_VERSIONS", "step_kind", "step_version",
-    "StepResult", "Baseline", "Stability", "Optimum", "AllAtOnce", "Check", "Candidate",
-    "Verification", "Comparison", "OptimizeStudy", "DoeSummary", "FitSummary", "ReproduceSummary",
-    "StudyDir", "read_json_or_none", "write_json",
+    "Settings", "FULL", "QUICK", "StepResult", "Baseline", "Stability", "Optimum", "AllAtOnce", "Check",
+    "Candidate", "Verification", "Comparison", "OptimizeStudy", "DoeSummary", "FitSummary", "ReproduceSummary",
+    "RobustSettings", "ROBUST_FULL", "ROBUST_QUICK", "STARTS", "DesignSummary", "SearchStep", "SubsetStep",
+    "Attempt", "RobustStudy", "STOPS", "ROBUST_DIR", "ROBUST_SUMMARY", "DESIGN_FILE", "content_digest",
 ]
 
-# --- the file names of a study directory ---------------------------------------------------------
 
 BASELINE = "baseline.json"
 DOE = DATABASE_NAME  # doe.sqlite
@@ -144,52 +133,14 @@ QUICK = Settings(samples=80, validate=10, co_evals=300, pop_size=20, asa_evals=1
 
 # --- digests ---------------------------------------------------------------------------------------
 
-
-def digest(value: Any) -> str:
-    """A short stable hash of JSON-able content (key order does not matter)."""
-    text = json.dumps(jsonable(value), sort_keys=True, allow_nan=False)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def file_digest(*paths: Path) -> str:
-    """A short hash of the bytes of the files, in order."""
-    h = hashlib.sha256()
-    for path in paths:
-        h.update(Path(path).read_bytes())
-    return h.hexdigest()[:16]
-
+#: The paper's improvements of the optimum over the baseline (Table 12), in %.
+PAPER_CHANGES = {"a_max": -30.70, "f_max": -14.51, "L_max": -8.54, "e": 69.11}
 
 # --- typed results -----------------------------------------------------------------------------------
 
 R = TypeVar("R", bound="StepResult")
 _STEP_KEYS = ("inputs", "step_wall_time", "result_digest", "code_version")
 
-#: The version of the code each cached step runs, by kind of step (:func:`step_kind`): part of
-#: every step's key, beside its inputs (:meth:`StudyDir.cached`), so that a result stored by
-#: other code is computed again rather than trusted. Raise a step's number with any change that
-#: moves what it computes (a fix of the landing moves "baseline", "verification", "robust"...);
-#: a new package version moves them all. A kind not listed is at 1.
-STEP_VERSIONS: dict[str, int] = {
-    # 2: the landing verdicts of 2026-12-21 (stable only if settled, tilt from the vertical, the
-    # hull's stiff contact) and the robust stage's search replacing SORA
-    "baseline": 2, "fit": 1, "optimize": 1, "all_at_once": 1, "verification": 2, "robust": 2,
-}
-
-
-def step_kind(name: str) -> str:
-    """The kind of a step from its file name: ``optimize_amga.json`` -> "optimize",
-    ``robust/search_x.json`` -> "robust" (a step in a directory is of that directory's kind)."""
-    parts = Path(name).parts
-    stem = parts[0] if len(parts) > 1 else Path(name).stem
-    return next((kind for kind in sorted(STEP_VERSIONS, key=len, reverse=True) if stem.startswith(kind)), stem)
-
-
-def step_version(name: str) -> str:
-    """The code version of step ``name``: the package's version and the step's own number,
-    "0.1.0+1"."""
-    from . import __version__
-
-    return f"{__version__}+{STEP_VERSIONS.get(step_kind(name), 1)}"
 
 
 def _array(values: Any, columns: int) -> np.ndarray:
@@ -217,7 +168,7 @@ class StepResult:
 
     def content_digest(self) -> str:
         """A digest of what the step computed (not of its inputs or its wall time)."""
-        return _content_digest(self.to_dict())
+        return content_digest(self.to_dict())
 
     @classmethod
     def _fields(cls, data: Mapping) -> dict:
@@ -457,7 +408,7 @@ class ReproduceSummary:
     machine: dict[str, str]
     date: str
     report: str = ""
-    robust: Any = None  # the robust stage (rlv_mujoco.robust_design.RobustStudy), if it ran
+    robust: RobustStudy | None = None  # the robust stage, if it ran
 
     def to_dict(self) -> dict:
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -469,8 +420,6 @@ class ReproduceSummary:
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "ReproduceSummary":
-        from .robust_design import RobustStudy  # a layer above this one: imported when needed
-
         values = {f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data}
         values.update(settings=Settings(**data["settings"]), baseline=Baseline.from_dict(data["baseline"]),
                       doe=DoeSummary(**data["doe"]), fit=FitSummary(**data["fit"]),
@@ -481,211 +430,186 @@ class ReproduceSummary:
 
 # --- the directory -------------------------------------------------------------------------------
 
-# Result columns that change from one run of the same sample to the next.
-_TIMING_COLUMNS = ("wall_time", "cpu_time", DIGEST_COLUMN)  # (and each row's digest, checked as it is read)
+# --- the robust stage's settings and results ---------------------------------------------------
+
+ROBUST_DIR = "robust"
+ROBUST_SUMMARY = "robust.json"
+#: The stage's version in its cache keys (2: the search on common random numbers replaced SORA).
+STAGE_VERSION = 2
+STARTS = ("baseline", "two-condition")
 
 
-class StudyDir:
-    """A study directory (module docstring): its files, its DOE, the config that made it, the
-    surrogates checked against that DOE, and the cache of the steps computed from them."""
+@dataclass(frozen=True)
+class RobustSettings:
+    """Sizes of the robust stage (module docstring). ``search``: the search's sizes; ``starts``:
+    where it starts from; ``power``: the acceptance's power at the design probability;
+    ``tighten``/``tightenings``: how a refused design is searched again; ``subset_samples``: the
+    subset simulation's landings per level (0: no estimate); ``algorithm``: the two-condition
+    optimum's. The paper's trade-off is held when the config's [robust] asks for it."""
 
-    def __init__(self, path: str | Path):
-        self.path = Path(path)
+    search: SearchSettings = SearchSettings()
+    starts: tuple[str, ...] = ("baseline", "two-condition")
+    power: float = 0.8
+    acceptance_samples: int = 4000
+    acceptance_seed: int = 3
+    compare_samples: int = 2000
+    compare_seed: int = 1
+    tighten: float = 3.0
+    tightenings: int = 2
+    subset_samples: int = 1000
+    subset_seed: int = 11
+    algorithm: str = "amga"
 
-    def file(self, name: str) -> Path:
-        return self.path / name
+    def __post_init__(self):
+        for name in ("acceptance_samples", "compare_samples"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise RlvError(f"robust.{name}: must be a whole number >= 1, got {value!r}")
+        for name in ("acceptance_seed", "compare_seed", "subset_seed", "tightenings", "subset_samples"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise RlvError(f"robust.{name}: must be a whole number >= 0, got {value!r}")
+        if 0 < self.subset_samples < 10 or self.subset_samples % 10:
+            raise RlvError(f"robust.subset_samples: must be 0 or a multiple of 10, got {self.subset_samples}")
+        seeds = {self.acceptance_seed + k for k in range(self.tightenings + 1)}
+        if self.search.seed in seeds or self.compare_seed in seeds:
+            raise RlvError(f"robust.acceptance_seed: {sorted(seeds)} must differ from the search's seed "
+                           f"({self.search.seed}) and compare_seed ({self.compare_seed}): the acceptance must land "
+                           "what the search never saw")
+        if not 0.0 < self.power < 1.0:
+            raise RlvError(f"robust.power: must be in (0, 1), got {self.power!r}")
+        if not self.tighten > 1.0:
+            raise RlvError(f"robust.tighten: must be > 1, got {self.tighten!r}")
+        if not self.starts or any(s not in STARTS for s in self.starts) or len(set(self.starts)) < len(self.starts):
+            raise RlvError(f"robust.starts: one or more of {', '.join(STARTS)}, got {self.starts!r}")
+        if self.algorithm not in ("amga", "nsga2"):
+            raise RlvError(f"robust.algorithm: expected amga or nsga2, got {self.algorithm!r}")
 
-    # -- the DOE ----------------------------------------------------------------------------------
-
-    def _store(self) -> DoeStore:
-        if not self.file(DOE).is_file():
-            raise RlvError(f"{self.path}: no {DOE} (run `rlv doe CONFIG --out {self.path}` first)")
-        return DoeStore(self.path)
-
-    def doe_meta(self) -> dict[str, Any]:
-        with self._store() as store:
-            meta = store.meta()
-        if not meta:
-            raise RlvError(f"{self.file(DOE)}: holds no DOE")
-        return meta
-
-    def config(self, path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
-        """The config this DOE was made with: the one rule.
-
-        Given a config file and/or overrides (``rlv fit --config --set``), that config (the file
-        defaults to the one the DOE recorded), refused unless it is the DOE's (same digest).
-        Otherwise the config the DOE stored whole, or for an older DOE the file it recorded
-        (absolute, or relative to DIR), checked against the DOE's digest.
-        """
-        meta = self.doe_meta()
-        expected, source = meta.get("config_digest"), meta.get("config_source")
-        if path is None and overrides is None and isinstance(meta.get("config"), Mapping):
-            cfg = config_from_dict(meta["config"])
-            if cfg.digest() != expected:
-                raise RlvError(f"{self.file(DOE)}: the config it stores does not match its digest "
-                               f"(edited?); make the DOE again")
-            return dataclasses.replace(cfg, source=source or cfg.source)
-        if path is not None and not Path(path).is_file():
-            raise RlvError(f"{path}: no such config file")
-        candidates = [Path(path)] if path is not None else (
-            [Path(source), self.path / source] if source and source != "<dict>" else [])
-        found = next((p for p in candidates if p.is_file()), None)
-        if found is None:
-            raise RlvError(f"{self.path}: its config {source!r} is not found; pass it (rlv fit --config)")
-        cfg = load_config(found, overrides)
-        if cfg.digest() != expected:
-            raise RlvError(f"{self.path}: made with another config than {found}"
-                           f"{' with these overrides' if overrides else ''} (digest {expected}, "
-                           f"this one {cfg.digest()}); pass the same config and overrides")
-        return cfg
-
-    def doe_digest(self) -> str:
-        """A digest of the DOE's contents: its settings, its plan and every stored result but
-        the timings. A deleted or edited row changes it."""
-        with self._store() as store:
-            meta = store.meta()
-            names, points = store.plan()
-            columns = [c for c in store.columns() if c not in _TIMING_COLUMNS]
-            rows = store.results()
-        settings = {k: meta.get(k) for k in ("config_digest", "seed", "n_samples", "names", "bounds",
-                                             "conditions", "evaluator")}
-        h = hashlib.sha256(json.dumps([settings, names, columns], sort_keys=True).encode())
-        h.update(np.ascontiguousarray(points).tobytes())
-        for row in rows:  # repr keeps every digit of a float
-            h.update(repr(tuple(row[c] for c in columns)).encode())
-        return h.hexdigest()[:16]
-
-    def doe_stability(self) -> dict[str, Stability]:
-        """Per condition: the successful DOE landings and how many were unstable."""
-        with self._store() as store:
-            out = {}
-            for condition in store.meta().get("conditions", []):
-                rows = store.results(condition, "ok")
-                unstable = sum(1 for r in rows if not r.get("stable"))
-                out[condition] = Stability(len(rows), unstable, bool(rows) and unstable == 0)
+    def to_dict(self) -> dict:
+        out = dataclasses.asdict(self)
+        out["starts"] = list(self.starts)
         return out
 
-    # -- the surrogates ---------------------------------------------------------------------------
 
-    def surrogate_paths(self) -> tuple[Path, Path]:
-        return self.file(SURROGATES + ".json"), self.file(SURROGATES + ".npz")
-
-    def surrogates_digest(self) -> str:
-        json_path, npz_path = self.surrogate_paths()
-        for p in (json_path, npz_path):
-            if not p.is_file():
-                raise RlvError(f"{p}: not found (run `rlv fit {self.path}` first)")
-        return file_digest(json_path, npz_path)
-
-    def check_surrogates(self) -> None:
-        """Refuse (one line) surrogates that were not fitted on this DIR's DOE as it is now, with
-        its design variables in its order and its bounds. Reads surrogates.json only."""
-        json_path = self.surrogate_paths()[0]
-        self.surrogates_digest()  # both files present
-        document = read_json_or_none(json_path)
-        if not isinstance(document, dict):
-            raise RlvError(f"{json_path}: not valid JSON; refit the surrogates (rlv fit {self.path})")
-        meta = document.get("metadata") if isinstance(document.get("metadata"), dict) else {}
-        doe = self.doe_meta()
-        refit = f"refit them (rlv fit {self.path})"
-        if meta.get("config_digest") != doe.get("config_digest"):
-            raise RlvError(f"{json_path}: fitted on another config's DOE (config digest "
-                           f"{meta.get('config_digest')}, this DOE {doe.get('config_digest')}); {refit}")
-        if document.get("input_names") != doe.get("names"):
-            raise RlvError(f"{json_path}: inputs {document.get('input_names')} are not this DOE's design "
-                           f"variables {doe.get('names')} in its order; {refit}")
-        if document.get("bounds") != doe.get("bounds"):
-            raise RlvError(f"{json_path}: fitted with other design bounds than this DOE's; {refit}")
-        if "doe_digest" not in meta:
-            raise RlvError(f"{json_path}: written by an older rlv fit, which did not record the DOE "
-                           f"it was fitted on; {refit}")
-        if meta["doe_digest"] != self.doe_digest():
-            raise RlvError(f"{json_path}: fitted on other DOE contents than {self.file(DOE)} holds now "
-                           f"(a result added, changed or deleted since, or fitted by another version); {refit}")
-
-    def surrogates(self):
-        """The surrogates of DIR (a SurrogateSet), checked by :meth:`check_surrogates`."""
-        from .surrogate import SurrogateSet
-
-        self.check_surrogates()
-        return SurrogateSet.load(self.file(SURROGATES))
-
-    def fit_summary(self) -> dict[str, Any]:
-        """fit.json (the surrogates' accuracy), or {} when there is none."""
-        return read_json_or_none(self.file(FIT)) or {}
-
-    # -- settings of an earlier `rlv reproduce` ------------------------------------------------
-
-    def settings(self) -> Settings:
-        """The settings `rlv reproduce` last used in DIR, else :data:`FULL`."""
-        stored = read_json_or_none(self.file(REPRODUCE))
-        if not isinstance(stored, dict) or not isinstance(stored.get("settings"), dict):
-            return FULL
-        try:
-            return Settings(**{k: stored["settings"][k] for k in Settings.__dataclass_fields__})
-        except (KeyError, TypeError):
-            return FULL
-        except RlvError as exc:
-            raise RlvError(f"{self.file(REPRODUCE)}: {exc}") from None
-
-    # -- the step cache -------------------------------------------------------------------------
-
-    def read(self, name: str, result: type[R]) -> R | None:
-        """The stored result of a step, whatever its inputs; None if absent, unreadable or
-        edited since it was written (its content digest differs)."""
-        data = read_json_or_none(self.file(name))
-        if not isinstance(data, dict) or data.get("result_digest") != _content_digest(data):
-            return None
-        try:
-            return result.from_dict(data)
-        except (KeyError, TypeError, ValueError):
-            return None
-
-    def write(self, name: str, value: StepResult) -> None:
-        payload = value.to_dict()
-        payload["result_digest"] = _content_digest(payload)
-        write_json(self.file(name), payload)
-
-    def cached(self, name: str, result: type[R], inputs: Mapping[str, Any],
-               compute: Callable[[], R], *, reused: list[str] | None = None, force: bool = False) -> R:
-        """The stored result of step ``name`` if it was computed from ``inputs`` by this version
-        of its code (:func:`step_version`) and is intact; otherwise ``compute()``, stored with its
-        inputs, code version and wall time. Returns the result as stored (read back, so that what
-        is used is what the file holds)."""
-        inputs = jsonable(dict(inputs))
-        version = step_version(name)
-        if not force:
-            stored = self.read(name, result)
-            if stored is not None and stored.inputs == inputs and stored.code_version == version:
-                if reused is not None:
-                    reused.append(name)
-                return stored
-        start = time.perf_counter()
-        value = compute()
-        value.inputs, value.step_wall_time = inputs, time.perf_counter() - start
-        value.code_version = version
-        self.write(name, value)
-        stored = self.read(name, result)
-        if stored is None:  # a bug: what was written does not read back
-            raise AssertionError(f"{self.file(name)}: the stored step does not read back")
-        return stored
+ROBUST_FULL = RobustSettings()
+ROBUST_QUICK = RobustSettings(starts=("baseline",), search=SearchSettings(landings=120, tail=8, tail_set=12, max_evals=12, rounds=1,
+                                                    rhobeg=0.1, rhoend=0.02),
+                              acceptance_samples=200, compare_samples=200, tightenings=0, subset_samples=50)
 
 
-def _content_digest(data: Mapping) -> str:
+# --- typed results ---------------------------------------------------------------------------------
+
+
+@dataclass
+class DesignSummary:
+    """One design across the dispersion: its values, the Monte Carlo's statistics (the
+    :class:`~rlv_mujoco.robust.MonteCarloResult` JSON, without the landings), when known its real
+    landings in the named conditions and geometry, and its subset-simulation estimate."""
+
+    label: str
+    design: dict[str, float]
+    montecarlo: dict[str, Any]
+    geometry: dict[str, Any] = field(default_factory=dict)
+    landings: dict[str, dict] = field(default_factory=dict)
+    estimate: dict | None = None
+
+    def to_dict(self) -> dict:
+        return jsonable(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "DesignSummary":
+        return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data})
+
+
+@dataclass
+class SearchStep(StepResult):
+    """One start's search (DIR/robust/search_<start>.json): :class:`~rlv_mujoco.robust.search.
+    SearchResult` as a dict, the start's label and the design probability it held."""
+
+    start: str
+    p_design: float
+    result: dict
+
+
+@dataclass
+class SubsetStep(StepResult):
+    """A subset-simulation estimate of one design (DIR/robust/subset_<label>.json)."""
+
+    design: dict[str, float]
+    estimate: dict
+
+
+@dataclass
+class Attempt:
+    """One searched design and its acceptance: which start won, the design probability held,
+    the design's evaluation by the search, and its acceptance Monte Carlo."""
+
+    p_design: float
+    start: str
+    evaluation: dict | None
+    acceptance: dict | None
+
+    def to_dict(self) -> dict:
+        return jsonable(dataclasses.asdict(self))
+
+
+@dataclass
+class RobustStudy(StepResult):
+    """The robust stage (DIR/robust.json): its settings, the target and design probability, the
+    baseline and the two-condition optimum across the dispersion, every start's search, every
+    attempt (a searched design and its acceptance), why it stopped, and the final design with its
+    acceptance Monte Carlo and P(fail) estimate. ``robust``: the final design when accepted."""
+
+    settings: dict[str, Any]
+    target: float
+    design_probability: float
+    baseline: DesignSummary
+    start: DesignSummary
+    searches: list[dict]
+    attempts: list[Attempt]
+    stop: str
+    final: DesignSummary
+    landings: dict[str, int]
+    wall_time: float
+
+    @property
+    def accepted(self) -> bool:
+        return bool(self.final.montecarlo["meets_target"])
+
+    @property
+    def robust(self) -> DesignSummary | None:
+        return self.final if self.accepted else None
+
+    def content(self) -> dict:
+        out = super().content()
+        for name in ("baseline", "start", "final"):
+            out[name] = getattr(self, name).to_dict()
+        out["attempts"] = [a.to_dict() for a in self.attempts]
+        return out
+
+    @classmethod
+    def _fields(cls, data: Mapping) -> dict:
+        out = super()._fields(data)
+        for name in ("baseline", "start", "final"):
+            out[name] = DesignSummary.from_dict(data[name])
+        out["attempts"] = [Attempt(**a) for a in data["attempts"]]
+        return out
+
+
+#: Why the stage stopped (RobustStudy.stop), in the report's words.
+STOPS = {
+    "accepted": "accepted: the searched design's own Monte Carlo on fresh landings meets the target",
+    "refused": "refused: the searched design failed its acceptance after every tightening",
+    "no design": "stopped: no start's search found a design meeting every requirement on its touchdowns; the "
+                 "final design is the baseline",
+}
+
+
+#: The final design as a file `rlv montecarlo --design` reads (DIR/robust_design.json).
+DESIGN_FILE = "robust_design.json"
+
+
+def content_digest(data: Mapping) -> str:
+    """A digest of what a stored step computed (its file's keys but its inputs, wall time and
+    code version)."""
     return digest({k: v for k, v in data.items() if k not in _STEP_KEYS})
-
-
-def read_json_or_none(path: Path) -> Any:
-    """The JSON in a file, or None if it is missing or not JSON."""
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
-        return None
-
-
-def write_json(path: Path, payload: Any, indent: int = 1) -> None:
-    """Write JSON beside the target and rename: a reader never sees a half-written file."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(jsonable(payload), indent=indent, allow_nan=False))
-    tmp.replace(path)

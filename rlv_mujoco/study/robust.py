@@ -14,7 +14,7 @@ real landings:
    for 4000 landings, power 0.8 and a 0.27 % target).
 2. The search (:mod:`rlv_mujoco.robust.search`) on real landings over one fixed set of dispersed
    touchdowns (common random numbers, ``search.seed``), the constraint the p_d-quantile of the
-   landing margin from a fitted exponential tail, COBYLA in rounds that refresh the tail set,
+   landing margin from a tail fitted to each design's worst margins, COBYLA in rounds that refresh the tail set,
    from each start (``starts``: the baseline, the config's own design, and the two-condition
    optimum); the best design found over the starts.
 3. ONE Monte Carlo of ``acceptance_samples`` landings of a seed the search never used
@@ -33,215 +33,48 @@ design, and the final choice compares objectives, not a Pareto front's members.
 Files, under DIR/robust/: ``search_<start>.json`` (each start's rounds) with its landing memo
 ``search_<start>.sqlite``, ``acceptance_*/``, ``montecarlo_baseline_*/``, ``montecarlo_start_*/``,
 ``subset_<label>.json`` with its memo, and DIR/robust.json (the summary), each step cached on
-the digests of its inputs and the code versions that made it.
+the digests of its inputs and the code versions that made it. The stage's settings and result
+types live in study.results; its figures are drawn by study.report.draw_robust_figures.
 """
 
 from __future__ import annotations
 
+from __future__ import annotations
+
 import contextlib
-import dataclasses
 import json
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from scipy.stats import norm
 
-from .config import apply_design, design_vector
-from .errors import RlvError
-from .geometry import geometry
-from .landing import load_native_laws
-from .numeric import jsonable
-from .parallel import check_workers, default_workers, process_pool
-from .robust import land_conditions, run_montecarlo
-from .robust.rare import RARE_VERSION, design_failure_probability
-from .robust.search import SEARCH_VERSION, SearchSettings, TradeOff, robust_search
-from .robust.stats import acceptance_count, design_probability
-from .study import OptimizeStudy, Settings, StepResult, StudyDir, digest
+from ..config import apply_design, design_vector
+from ..errors import RlvError
+from ..geometry import geometry
+from ..landing import load_native_laws
+from ..numeric import jsonable
+from ..parallel import check_workers, default_workers, process_pool
+from ..robust import MonteCarloResult, land_conditions, run_montecarlo
+from ..robust.rare import RARE_VERSION, design_failure_probability
+from ..robust.search import SEARCH_VERSION, TradeOff, robust_search
+from ..robust.stats import acceptance_count, design_probability
+from .directory import StudyDir, digest
+from .results import (
+    DESIGN_FILE, ROBUST_DIR, ROBUST_FULL, ROBUST_SUMMARY, STAGE_VERSION, STOPS, Attempt, DesignSummary,
+    OptimizeStudy, RobustSettings, RobustStudy, SearchStep, Settings, SubsetStep,
+)
+from .steps import optimize_study
 
-__all__ = ["RobustSettings", "ROBUST_FULL", "ROBUST_QUICK", "RobustStudy", "DesignSummary", "robust_design",
-           "ROBUST_DIR", "ROBUST_SUMMARY", "STOPS", "STAGE_VERSION", "comparison_rows", "design_index"]
-
-ROBUST_DIR = "robust"
-ROBUST_SUMMARY = "robust.json"
-#: The stage's version in its cache keys (2: the search on common random numbers replaced SORA).
-STAGE_VERSION = 2
-STARTS = ("baseline", "two-condition")
-
-
-@dataclass(frozen=True)
-class RobustSettings:
-    """Sizes of the robust stage (module docstring). ``search``: the search's sizes; ``starts``:
-    where it starts from; ``power``: the acceptance's power at the design probability;
-    ``tighten``/``tightenings``: how a refused design is searched again; ``subset_samples``: the
-    subset simulation's landings per level (0: no estimate); ``algorithm``: the two-condition
-    optimum's. The paper's trade-off is held when the config's [robust] asks for it."""
-
-    search: SearchSettings = SearchSettings()
-    starts: tuple[str, ...] = ("baseline", "two-condition")
-    power: float = 0.8
-    acceptance_samples: int = 4000
-    acceptance_seed: int = 3
-    compare_samples: int = 2000
-    compare_seed: int = 1
-    tighten: float = 3.0
-    tightenings: int = 2
-    subset_samples: int = 1000
-    subset_seed: int = 11
-    algorithm: str = "amga"
-
-    def __post_init__(self):
-        for name in ("acceptance_samples", "compare_samples"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise RlvError(f"robust.{name}: must be a whole number >= 1, got {value!r}")
-        for name in ("acceptance_seed", "compare_seed", "subset_seed", "tightenings", "subset_samples"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise RlvError(f"robust.{name}: must be a whole number >= 0, got {value!r}")
-        if 0 < self.subset_samples < 10 or self.subset_samples % 10:
-            raise RlvError(f"robust.subset_samples: must be 0 or a multiple of 10, got {self.subset_samples}")
-        seeds = {self.acceptance_seed + k for k in range(self.tightenings + 1)}
-        if self.search.seed in seeds or self.compare_seed in seeds:
-            raise RlvError(f"robust.acceptance_seed: {sorted(seeds)} must differ from the search's seed "
-                           f"({self.search.seed}) and compare_seed ({self.compare_seed}): the acceptance must land "
-                           "what the search never saw")
-        if not 0.0 < self.power < 1.0:
-            raise RlvError(f"robust.power: must be in (0, 1), got {self.power!r}")
-        if not self.tighten > 1.0:
-            raise RlvError(f"robust.tighten: must be > 1, got {self.tighten!r}")
-        if not self.starts or any(s not in STARTS for s in self.starts) or len(set(self.starts)) < len(self.starts):
-            raise RlvError(f"robust.starts: one or more of {', '.join(STARTS)}, got {self.starts!r}")
-        if self.algorithm not in ("amga", "nsga2"):
-            raise RlvError(f"robust.algorithm: expected amga or nsga2, got {self.algorithm!r}")
-
-    def to_dict(self) -> dict:
-        out = dataclasses.asdict(self)
-        out["starts"] = list(self.starts)
-        return out
-
-
-ROBUST_FULL = RobustSettings()
-ROBUST_QUICK = RobustSettings(starts=("baseline",), search=SearchSettings(landings=120, tail=8, tail_set=12, max_evals=12, rounds=1,
-                                                    rhobeg=0.1, rhoend=0.02),
-                              acceptance_samples=200, compare_samples=200, tightenings=0, subset_samples=50)
-
-
-# --- typed results ---------------------------------------------------------------------------------
-
-
-@dataclass
-class DesignSummary:
-    """One design across the dispersion: its values, the Monte Carlo's statistics (the
-    :class:`~rlv_mujoco.robust.MonteCarloResult` JSON, without the landings), when known its real
-    landings in the named conditions and geometry, and its subset-simulation estimate."""
-
-    label: str
-    design: dict[str, float]
-    montecarlo: dict[str, Any]
-    geometry: dict[str, Any] = field(default_factory=dict)
-    landings: dict[str, dict] = field(default_factory=dict)
-    estimate: dict | None = None
-
-    def to_dict(self) -> dict:
-        return jsonable(dataclasses.asdict(self))
-
-    @classmethod
-    def from_dict(cls, data: Mapping) -> "DesignSummary":
-        return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data})
-
-
-@dataclass
-class SearchStep(StepResult):
-    """One start's search (DIR/robust/search_<start>.json): :class:`~rlv_mujoco.robust.search.
-    SearchResult` as a dict, the start's label and the design probability it held."""
-
-    start: str
-    p_design: float
-    result: dict
-
-
-@dataclass
-class SubsetStep(StepResult):
-    """A subset-simulation estimate of one design (DIR/robust/subset_<label>.json)."""
-
-    design: dict[str, float]
-    estimate: dict
-
-
-@dataclass
-class Attempt:
-    """One searched design and its acceptance: which start won, the design probability held,
-    the design's evaluation by the search, and its acceptance Monte Carlo."""
-
-    p_design: float
-    start: str
-    evaluation: dict | None
-    acceptance: dict | None
-
-    def to_dict(self) -> dict:
-        return jsonable(dataclasses.asdict(self))
-
-
-@dataclass
-class RobustStudy(StepResult):
-    """The robust stage (DIR/robust.json): its settings, the target and design probability, the
-    baseline and the two-condition optimum across the dispersion, every start's search, every
-    attempt (a searched design and its acceptance), why it stopped, and the final design with its
-    acceptance Monte Carlo and P(fail) estimate. ``robust``: the final design when accepted."""
-
-    settings: dict[str, Any]
-    target: float
-    design_probability: float
-    baseline: DesignSummary
-    start: DesignSummary
-    searches: list[dict]
-    attempts: list[Attempt]
-    stop: str
-    final: DesignSummary
-    landings: dict[str, int]
-    wall_time: float
-
-    @property
-    def accepted(self) -> bool:
-        return bool(self.final.montecarlo["meets_target"])
-
-    @property
-    def robust(self) -> DesignSummary | None:
-        return self.final if self.accepted else None
-
-    def content(self) -> dict:
-        out = super().content()
-        for name in ("baseline", "start", "final"):
-            out[name] = getattr(self, name).to_dict()
-        out["attempts"] = [a.to_dict() for a in self.attempts]
-        return out
-
-    @classmethod
-    def _fields(cls, data: Mapping) -> dict:
-        out = super()._fields(data)
-        for name in ("baseline", "start", "final"):
-            out[name] = DesignSummary.from_dict(data[name])
-        out["attempts"] = [Attempt(**a) for a in data["attempts"]]
-        return out
-
-
-#: Why the stage stopped (RobustStudy.stop), in the report's words.
-STOPS = {
-    "accepted": "accepted: the searched design's own Monte Carlo on fresh landings meets the target",
-    "refused": "refused: the searched design failed its acceptance after every tightening",
-    "no design": "stopped: no start's search found a design meeting every requirement on its touchdowns; the "
-                 "final design is the baseline",
-}
+__all__ = ["RobustStage", "robust_design", "design_index", "write_design_file", "stage_montecarlos",
+           "comparison_rows"]
 
 
 def design_index(target: float, robust: RobustSettings) -> tuple[float, float]:
     """(beta, design P(fail)) of the search (module docstring, step 1): from the acceptance
     test's power, or, when ``acceptance_samples`` are too few to show the target at all (a quick
     smoke run), the target itself. beta = Phi^-1(1 - p_d) is reported for comparison with FORM."""
-    from scipy.stats import norm
-
     if acceptance_count(target, robust.acceptance_samples) < 0:
         return float(norm.isf(target)), float(target)
     p_design = design_probability(target, robust.acceptance_samples, robust.power)
@@ -255,7 +88,7 @@ class RobustStage:
     """The stage on one study (module docstring): its config, settings, workers (one process pool
     for the whole stage), log, and the landings it made per part."""
 
-    def __init__(self, study: StudyDir, settings: Settings, robust: RobustSettings, workers: int,
+    def __init__(self, study: StudyDir, settings: Settings | None, robust: RobustSettings, workers: int,
                  log: Callable[[str], None]):
         self.study, self.settings, self.robust, self.workers, self.say = study, settings, robust, workers, log
         self.cfg = study.config()
@@ -417,25 +250,19 @@ def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSett
 
     ``start``: the study's two-condition optimum, reported beside it and, with "two-condition" in
     ``robust.starts``, a start of the search (default: `rlv optimize DIR`'s, computed or reused)."""
-    from .reproduce import optimize_study
-
     workers = check_workers(default_workers() if workers is None else workers)
     study = StudyDir(doe_dir)
     stage = RobustStage(study, settings, robust, workers, log or (lambda message: None))
     if start is None:
-        start = optimize_study(doe_dir, robust.algorithm, settings=settings, workers=workers, figures=False,
-                               reused=reused)
+        start = optimize_study(doe_dir, robust.algorithm, settings=settings, workers=workers, reused=reused)
     inputs = {"config": stage.cfg.digest(), "baseline": start.baseline.design,
               "start": None if start.chosen is None else start.chosen.design, "robust": robust.to_dict(),
               "target": stage.target, "version": [STAGE_VERSION, SEARCH_VERSION, RARE_VERSION]}
     result = study.cached(ROBUST_SUMMARY, RobustStudy, inputs, lambda: stage.run(start), reused=reused)
     write_design_file(result, study.file(DESIGN_FILE), stage.cfg.digest())
-    robust_figures_of(stage, result)
     return result
 
 
-#: The final design as a file `rlv montecarlo --design` reads (DIR/robust_design.json).
-DESIGN_FILE = "robust_design.json"
 
 
 def write_design_file(result: RobustStudy, path: str | Path, config_digest: str) -> Path:
@@ -456,23 +283,19 @@ def write_design_file(result: RobustStudy, path: str | Path, config_digest: str)
     return path
 
 
-def robust_figures_of(stage: RobustStage, result: RobustStudy) -> dict[str, str]:
-    """The stage's figures in DIR (report.robust_figures), the Monte Carlos read back from their
-    stores (complete: no landing is run)."""
-    from .report import robust_figures
-
-    montecarlos = {"baseline": (stage.montecarlo("montecarlo_baseline", result.baseline.design,
-                                                 stage.robust.compare_samples, stage.robust.compare_seed), "baseline"),
-                   "robust": (stage.montecarlo("acceptance", result.final.design, stage.robust.acceptance_samples,
-                                               int(result.final.montecarlo["seed"])), result.final.label)}
+def stage_montecarlos(doe_dir: str | Path, robust: RobustSettings, result: RobustStudy
+                      ) -> dict[str, tuple[MonteCarloResult, str]]:
+    """The Monte Carlos the stage ran with ``robust`` (name -> (result with its landings, the
+    design's label)), read back from their stores: complete, so no landing is run."""
+    stage = RobustStage(StudyDir(doe_dir), None, robust, 1, lambda message: None)
+    out = {"baseline": (stage.montecarlo("montecarlo_baseline", result.baseline.design, robust.compare_samples,
+                                         robust.compare_seed), "baseline"),
+           "robust": (stage.montecarlo("acceptance", result.final.design, robust.acceptance_samples,
+                                       int(result.final.montecarlo["seed"])), result.final.label)}
     if result.start.design:
-        montecarlos["start"] = (stage.montecarlo("montecarlo_start", result.start.design, stage.robust.compare_samples,
-                                                 stage.robust.compare_seed), result.start.label)
-    requirements = stage.cfg.requirements
-    return robust_figures(stage.study.path, result, {
-        name: (mc, requirements, f"{label}: {mc.failures} of {mc.samples} landings fail "
-               f"(one-sided 95 % bound {100 * mc.p_fail_upper:.2f} %, target {100 * mc.target:g} %)")
-        for name, (mc, label) in montecarlos.items()})
+        out["start"] = (stage.montecarlo("montecarlo_start", result.start.design, robust.compare_samples,
+                                         robust.compare_seed), result.start.label)
+    return out
 
 
 # --- the comparison of the report ------------------------------------------------------------------

@@ -8,7 +8,7 @@ for real and writes ``DIR/fit.json`` and ``DIR/fit_predicted_vs_actual.png``.
 
 The optimiser reads the fitted set back with :func:`load_surrogates`::
 
-    from rlv_mujoco.fitting import load_surrogates
+    from rlv_mujoco.study.fit import load_surrogates
     surrogates = load_surrogates("runs/reference")
     surrogates.input_names            # design variables, in cfg.design_space order
     surrogates.bounds_                # (d, 2) their bounds, physical units
@@ -38,12 +38,16 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from .errors import RlvError
-from .numeric import finite_or_none
-from .responses import response, surrogate_names
-from .study import FIT, FIT_FIGURE, SURROGATES, VALIDATION, StudyDir, write_json
-from .surrogate import RBFSurrogate, SurrogateSet, accuracy
+from ..doe import DoeStore, make_plan, run_doe
+from ..errors import RlvError
+from ..numeric import finite_or_none
+from ..parallel import default_workers
+from ..responses import response, surrogate_names
+from ..surrogate import RBFSurrogate, SurrogateSet, accuracy
+from .directory import StudyDir, step_version, write_json
+from .results import FIT, FIT_FIGURE, SURROGATES, VALIDATION
 
 __all__ = [
     "RESPONSES", "UNITS", "FitReport", "fit_doe", "fit_inputs", "load_surrogates", "training_data",
@@ -104,8 +108,6 @@ def _row_values(rows: Sequence[Mapping[str, Any]], n_samples: int, exclude_unsta
 
 
 def _read_store(directory: Path, exclude_unstable: bool = True) -> TrainingData:
-    from .doe import DoeStore
-
     meta = StudyDir(directory).doe_meta()  # a one-line error when there is no DOE
     with DoeStore(directory) as store:
         names, X = store.plan()
@@ -131,10 +133,8 @@ def fit_surrogates(data: TrainingData, workers: int | None = None,
                    estimator: RBFSurrogate | None = None, doe_digest: str | None = None) -> SurrogateSet:
     """Fit one surrogate per response of ``data`` on ``workers`` processes (default: one per
     CPU). The inputs are scaled by the DOE's design bounds. ``doe_digest`` (the DOE's contents,
-    :meth:`rlv_mujoco.study.StudyDir.doe_digest`) is kept in the metadata, so that the surrogates
+    :meth:`rlv_mujoco.study.directory.StudyDir.doe_digest`) is kept in the metadata, so that the surrogates
     can be checked to belong to a DOE as it is."""
-    from .parallel import default_workers
-
     template = estimator if estimator is not None else surrogate_estimator()
     template = RBFSurrogate(**{**template.get_params(), "bounds": data.bounds})
     metadata = {
@@ -157,7 +157,7 @@ def fit_surrogates(data: TrainingData, workers: int | None = None,
 
 def load_surrogates(doe_dir: str | Path) -> SurrogateSet:
     """The surrogates :func:`fit_doe` saved in DIR (see the module docstring for the use), as
-    they are; :meth:`rlv_mujoco.study.StudyDir.surrogates` also checks them against the DOE."""
+    they are; :meth:`rlv_mujoco.study.directory.StudyDir.surrogates` also checks them against the DOE."""
     path = Path(doe_dir) / SURROGATES
     if not path.with_suffix(".json").is_file():
         raise RlvError(f"{doe_dir}: no {SURROGATES}.json (run `rlv fit {doe_dir}` first)")
@@ -183,6 +183,9 @@ class FitReport:
     paths: dict[str, str]
     inputs: dict[str, Any] = field(default_factory=dict)
     surrogates_digest: str | None = None
+    #: the fresh designs' real and predicted values per response (what the figure draws; not in fit.json)
+    actual: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    predicted: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -202,10 +205,8 @@ class FitReport:
 def fit_inputs(study: StudyDir, validate: int, seed: int | None = None) -> dict[str, Any]:
     """What a fit of DIR is computed from: the DOE's contents, the number of validation designs
     and their seed (default: the DOE's seed + 1), and the version of the fitting code
-    (:func:`rlv_mujoco.study.step_version`). fit.json records it; a study reuses a fit whose
+    (:func:`rlv_mujoco.study.directory.step_version`). fit.json records it; a study reuses a fit whose
     record matches."""
-    from .study import step_version
-
     if seed is None:
         seed = int(study.doe_meta().get("seed", 0)) + 1
     return {"doe": study.doe_digest(), "validate": validate, "validation_seed": seed if validate else None,
@@ -223,8 +224,6 @@ def _evaluator_for(meta: Mapping[str, Any]) -> Callable:
 
 def _check_fresh(plan_X: np.ndarray, fresh_X: np.ndarray, bounds: np.ndarray) -> float:
     """Smallest distance (unit cube) from a fresh design to a plan point; RlvError if 0."""
-    from scipy.spatial import cKDTree
-
     span = bounds[:, 1] - bounds[:, 0]
     distances, _ = cKDTree((plan_X - bounds[:, 0]) / span).query((fresh_X - bounds[:, 0]) / span)
     nearest = float(distances.min())
@@ -237,8 +236,6 @@ def _validation(study: StudyDir, data: TrainingData, cfg, validate: int, seed: i
                 progress: Callable | None, evaluator: Callable | None, exclude_unstable: bool
                 ) -> tuple[TrainingData, dict[str, Any]]:
     """The fresh designs simulated for real (DIR/validation/n<N>-seed<S>, reused on rerun)."""
-    from .doe import make_plan, run_doe
-
     if cfg is None:
         cfg = study.config()
     elif cfg.digest() != data.meta.get("config_digest"):
@@ -299,13 +296,11 @@ def fit_doe(
     seed : seed of the validation designs (default: the DOE's seed + 1; the DOE's own is refused).
     workers : processes for the fits and the validation simulations (default: one per CPU).
     progress : ``progress(done, total)`` over the validation samples.
-    cfg : the DOE's config (default: :meth:`rlv_mujoco.study.StudyDir.config`, the one the DOE
+    cfg : the DOE's config (default: :meth:`rlv_mujoco.study.directory.StudyDir.config`, the one the DOE
         recorded; a config given is checked against the DOE's digest).
     evaluator : the validation evaluator (default: the DOE's own, by its stored name).
     estimator : the RBF template (default :func:`surrogate_estimator`).
     """
-    from .report import plot_predicted_vs_actual
-
     study = StudyDir(doe_dir)
     if isinstance(validate, bool) or not isinstance(validate, int) or validate < 0 or validate == 1:
         raise RlvError(f"validate: must be 0 or a whole number >= 2, got {validate!r}")
@@ -339,12 +334,9 @@ def fit_doe(
     paths = {"surrogates_json": str(json_path), "surrogates_npz": str(npz_path),
              "fit_json": str(study.file(FIT))}
     if actual and any(v.size for v in actual.values()):
-        units = {name: UNITS[name.rsplit(".", 1)[1]] for name in actual}
-        figure = plot_predicted_vs_actual(
-            {k: v for k, v in actual.items() if v.size}, predicted, study.file(FIT_FIGURE), units=units,
-            title=f"Surrogates of {study.path.name}: {validate} fresh designs (seed {seed})")
-        paths["figure"] = str(figure)
+        paths["figure"] = str(study.file(FIT_FIGURE))  # drawn by the caller (study.report.draw_fit_figure)
     report = FitReport(study.path, surrogates, _rows(surrogates, data, actual, predicted), validation,
-                       fit_time, paths, inputs, study.surrogates_digest())
+                       fit_time, paths, inputs, study.surrogates_digest(),
+                       {k: v for k, v in actual.items() if v.size}, predicted)
     write_json(study.file(FIT), report.to_dict())
     return report
