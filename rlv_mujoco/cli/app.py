@@ -26,10 +26,10 @@ from rich.text import Text
 
 from .._version import __version__
 from ..config import load_config, parse_overrides
-from ..doe.runners import rich_progress
 from ..errors import RlvError, os_error_message, output_file, shown, whole_number, writable_dir, write_text_whole
 from ..numeric import jsonable
 from ..parallel import check_workers, default_workers
+from .progress import phase_progress, single_progress
 
 app = typer.Typer(
     help="Landing-leg design for reusable launch vehicles: MuJoCo landings, DOE, surrogates, "
@@ -188,8 +188,14 @@ def quantity_table(title: str, rows: list[tuple[str, str, str]]) -> Table:
 # --- shared by the commands that land many designs ---------------------------------------------
 
 
-def progress_bar(description: str, console: Console):
-    return rich_progress(description, console=console)
+def progress_bar(description: str, console: Console, unit: str = "landings"):
+    """One piece of work's progress (cli.progress): a bar on a terminal, plain lines when piped."""
+    return single_progress(description, console, unit)
+
+
+def phases_bar(console: Console):
+    """The phases of a long job (a study), each its own bar or pair of plain lines."""
+    return phase_progress(console)
 
 
 WorkersOpt = Annotated[Optional[int], typer.Option("--workers", "-j", help="Worker processes (default: one per CPU)")]

@@ -96,7 +96,7 @@ def montecarlo(
     check_seed(seed)
     console = console_for(json_)
     looks = planned_looks(samples) if sequential else None
-    with progress_bar("landings", console) as update:
+    with progress_bar("Monte Carlo", console) as update:
         result = run_montecarlo(cfg, samples, out_dir=out_dir, seed=seed, workers=workers_of(workers),
                                 scheduler=scheduler, looks=looks, progress=update)
     _montecarlo_tables(console, result)
@@ -152,7 +152,7 @@ def worstcase(
     cfg = design_config(load_cfg(config, set_), design)
     check_seed(seed)
     console = console_for(json_)
-    with progress_bar("landings", console) as update:
+    with progress_bar("worst-case search", console) as update:
         result = worst_case(cfg, requirements=names, store_dir=from_dir, popsize=popsize, maxiter=maxiter,
                             seed=seed, workers=workers_of(workers), progress=update)
     table = Table(title=f"Worst cases over the condition space ({result.landings} real landings)", title_justify="left")

@@ -20,7 +20,7 @@ from ..study.results import FULL, QUICK, ROBUST_FULL, ROBUST_QUICK, optimum_file
 from ..study.robust import comparison_rows, robust_design
 from ..study.steps import optimize_study
 from .app import (
-    ConfigArg, JsonOpt, SetOpt, WorkersOpt, check_seed, command, console_for, load_cfg, progress_bar,
+    ConfigArg, JsonOpt, SetOpt, WorkersOpt, check_seed, command, console_for, load_cfg, phases_bar,
     workers_of, write_json_output,
 )
 
@@ -165,12 +165,9 @@ def reproduce(
     stage = (ROBUST_QUICK if quick else ROBUST_FULL) if robust else None
     check_robust_stage(cfg, stage)  # before the DOE, not after it
     console = console_for(json_)
-    # one bar (rich allows one live display): the DOE's samples, then the validation designs
-    with progress_bar("samples", console) as update:
+    with phases_bar(console) as phases:  # a bar per phase: the DOE, the fit, each CO, the robust stage's parts
         summary = run_study(cfg, out_dir, settings=settings, workers=workers_of(workers),
-                      log=lambda message: console.print(message), doe_progress=update,
-                      fit_progress=update,
-                      robust=stage)
+                            log=lambda message: console.print(message), progress=phases, robust=stage)
     for algorithm, study in summary.studies.items():
         console.rule(f"CO {algorithm.upper()}")
         _optimum_tables(console, study)

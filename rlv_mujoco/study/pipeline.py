@@ -17,9 +17,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..config import Config
-from ..doe import run_doe
+from ..doe import default_conditions, run_doe
 from ..errors import ConfigError, RlvError
 from ..optim.landing_problem import front_igd
+from ..progress import Phases, no_phases
 from .directory import StudyDir, read_json_or_none, write_json
 from .fit import fit_doe, fit_inputs
 from .report import draw_fit_figure, draw_optimize_figures, draw_robust_figures, write_report
@@ -114,20 +115,20 @@ class _Run:
 def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
               workers: int | None = None, seed: int = 0, co_seed: int = 1,
               simulator: Callable | None = None, log: Callable[[str], None] | None = None,
-              doe_progress: Callable[[int, int], None] | None = None,
-              fit_progress: Callable[[int, int], None] | None = None,
+              progress: Phases | None = None,
               robust: RobustSettings | None = None) -> ReproduceSummary:
     """The whole study into ``out_dir`` (module docstring); returns the summary also written to
-    DIR/reproduce.json, and writes DIR/report.md. ``robust``: the robust stage's settings (None:
-    no robust stage)."""
+    DIR/reproduce.json, and writes DIR/report.md. ``progress``: the phases of the work
+    (rlv_mujoco.progress); ``robust``: the robust stage's settings (None: no robust stage)."""
     check_robust_stage(cfg, robust)
     run = _Run(cfg, out_dir, settings, workers, log)
     study, say, reused, timed = run.study, run.say, run.reused, run.timed
     started = time.perf_counter()
     say("baseline: geometry and both critical landings")
     baseline = timed("baseline", lambda: run_baseline(cfg, study.path, simulator, reused))
-    doe = run.doe(seed, doe_progress)
-    fit = timed("fit", lambda: run.fit(fit_progress))
+    phases = progress or no_phases
+    doe = run.doe(seed, phases(f"DOE: designs landed in {' and '.join(default_conditions(cfg))}", "designs"))
+    fit = timed("fit", lambda: run.fit(phases("fit: fresh validation designs landed", "designs")))
     optima = {}
     for algorithm in ALGORITHMS:
         say(f"CO with {algorithm.upper()} ({settings.co_evals} system evaluations)")
@@ -147,7 +148,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
             "acceptance by a fresh Monte Carlo)")
         robust_result = timed("robust", lambda: robust_design(
             study.path, settings=settings, robust=robust, workers=workers, log=say,
-            start=studies[robust.algorithm], reused=reused))
+            start=studies[robust.algorithm], reused=reused, progress=phases))
         draw_robust_figures(study.path, robust, robust_result)
     igd = {algorithm: front_igd(studies[algorithm].optimum.F, aao.F) for algorithm in ALGORITHMS}
     igd["amga_vs_nsga2"] = front_igd(studies["amga"].optimum.F, studies["nsga2"].optimum.F)

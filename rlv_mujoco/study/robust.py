@@ -56,6 +56,7 @@ from ..geometry import geometry
 from ..landing import load_native_laws
 from ..numeric import jsonable
 from ..parallel import check_workers, default_workers, process_pool
+from ..progress import Phases, no_phases
 from ..robust import MonteCarloResult, land_conditions, run_montecarlo
 from ..robust.rare import RARE_VERSION, design_failure_probability
 from ..robust.search import SEARCH_VERSION, TradeOff, robust_search
@@ -84,13 +85,20 @@ def design_index(target: float, robust: RobustSettings) -> tuple[float, float]:
 # --- the stage -------------------------------------------------------------------------------------
 
 
+#: What each of the stage's Monte Carlos is, in its progress line.
+_MONTECARLOS = {"montecarlo_baseline": "Monte Carlo of the baseline",
+                "montecarlo_start": "Monte Carlo of the two-condition optimum",
+                "acceptance": "acceptance Monte Carlo on fresh landings"}
+
+
 class RobustStage:
     """The stage on one study (module docstring): its config, settings, workers (one process pool
     for the whole stage), log, and the landings it made per part."""
 
     def __init__(self, study: StudyDir, settings: Settings | None, robust: RobustSettings, workers: int,
-                 log: Callable[[str], None]):
+                 log: Callable[[str], None], progress: Phases | None = None):
         self.study, self.settings, self.robust, self.workers, self.say = study, settings, robust, workers, log
+        self.phases = progress or no_phases
         self.cfg = study.config()
         if self.cfg.dispersion is None:
             raise RlvError(f"{study.path}: its config has no [dispersion]; the robust stage needs one")
@@ -112,7 +120,9 @@ class RobustStage:
         """A Monte Carlo of ``design`` in its own store (one per design and seed)."""
         out_dir = self.root / f"{prefix}_{digest(dict(design))[:8]}_seed{seed}"
         result = run_montecarlo(apply_design(self.cfg, design), samples, out_dir=out_dir, seed=seed,
-                                workers=self.workers, target=self.target)
+                                workers=self.workers, target=self.target,
+                                progress=self.phases(f"robust: {_MONTECARLOS.get(prefix, prefix)} (seed {seed})",
+                                                     "landings"))
         self.count(prefix, result.evaluated)
         return result
 
@@ -245,14 +255,15 @@ def _summary(label: str, start: OptimizeStudy, mc) -> DesignSummary:
 
 def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSettings = ROBUST_FULL,
                   workers: int | None = None, log: Callable[[str], None] | None = None,
-                  start: OptimizeStudy | None = None, reused: list | None = None) -> RobustStudy:
+                  start: OptimizeStudy | None = None, reused: list | None = None,
+                  progress: Phases | None = None) -> RobustStudy:
     """The robust stage on the study in ``doe_dir`` (module docstring): DIR/robust.json.
 
     ``start``: the study's two-condition optimum, reported beside it and, with "two-condition" in
     ``robust.starts``, a start of the search (default: `rlv optimize DIR`'s, computed or reused)."""
     workers = check_workers(default_workers() if workers is None else workers)
     study = StudyDir(doe_dir)
-    stage = RobustStage(study, settings, robust, workers, log or (lambda message: None))
+    stage = RobustStage(study, settings, robust, workers, log or (lambda message: None), progress)
     if start is None:
         start = optimize_study(doe_dir, robust.algorithm, settings=settings, workers=workers, reused=reused)
     inputs = {"config": stage.cfg.digest(), "baseline": start.baseline.design,
