@@ -52,7 +52,7 @@ def _main(version: Annotated[bool, typer.Option("--version", help="Print the ver
     """Landing-leg design for reusable launch vehicles: MuJoCo landings, DOE, surrogates,
     collaborative optimisation."""
 
-ConfigArg = Annotated[Path, typer.Argument(help="TOML config (e.g. configs/reference.toml)", show_default=False)]
+ConfigArg = Annotated[Path, typer.Argument(help="TOML config (e.g. reference.toml, written by rlv init)", show_default=False)]
 SetOpt = Annotated[
     Optional[list[str]],
     typer.Option("--set", help="Override a config value: --set damper.p0=3.2e6 (repeatable)", show_default=False),
@@ -152,8 +152,16 @@ def command(name: str | None = None, *, outputs: tuple[str, ...] = (), output_di
 
 def _load(config: Path, overrides: list[str] | None):
     from .config import load_config, parse_overrides
+    from .errors import ConfigError
 
-    return load_config(config, parse_overrides(overrides))
+    try:
+        return load_config(config, parse_overrides(overrides))
+    except ConfigError as exc:
+        if not os.path.exists(config):  # a newcomer without a config: say how to get one
+            from .resources import INIT_HINT
+
+            raise ConfigError(f"{exc} ({INIT_HINT})") from None
+        raise
 
 
 def _write_json(target: str | None, payload: dict) -> None:
@@ -201,6 +209,34 @@ def config_(config: ConfigArg, set_: SetOpt = None, json_: JsonOpt = None) -> No
     typer.echo(config_toml(cfg), nl=False, err=json_ == "-")
     _write_json(json_, {"source": cfg.source, "digest": cfg.digest(), "config": cfg.raw,
                         "defaults": config_defaults(cfg)})
+
+
+@command("init")
+def init(
+    directory: Annotated[Path, typer.Argument(help="Where to write them (made if missing)")] = Path("."),
+    force: Annotated[bool, typer.Option("--force", help="Overwrite files that exist")] = False,
+) -> None:
+    """Write the shipped configs (reference.toml, pin4.toml) and a short how-to into DIR."""
+    from .resources import HOWTO_NAME, init_dir
+
+    written = init_dir(directory, force=force)
+    out.print("wrote " + ", ".join(str(path) for path in written), soft_wrap=True)
+    cd = "" if directory.resolve() == Path.cwd().resolve() else f"cd {directory} && "
+    out.print(f"next ({HOWTO_NAME} says more): {cd}rlv simulate reference.toml -c cond1", soft_wrap=True)
+
+
+@command("configdoc", outputs=("output",))
+def configdoc(output: Annotated[str, typer.Argument(help="Where to write the config reference (Markdown); '-': stdout",
+                                                    show_default=False)]) -> None:
+    """Write the config reference (every table and key, unit, default, range) to FILE."""
+    from .configdoc import reference_markdown
+
+    text = reference_markdown()
+    if output == "-":
+        sys.stdout.write(text)
+        return
+    write_text_whole(Path(output), text)
+    out.print(f"wrote {output}")
 
 
 # --- geometry / model -----------------------------------------------------------------------------

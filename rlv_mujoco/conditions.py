@@ -262,7 +262,7 @@ def sweep(
     """Sweep ``cfg.condition_space``: sample, run (with the config's touchdown conditions, or the
     names in ``reference``), rank. Raises ConfigError when the config has no [condition_space]."""
     if cfg.condition_space is None:
-        raise ConfigError("condition_space: missing table (bounds of the sweep); see configs/reference.toml")
+        raise ConfigError("condition_space: missing table (bounds of the sweep); see reference.toml, which `rlv init` writes")
     conditions = sample_conditions(cfg.condition_space, samples, seed=seed, corners=corners)
     if reference is None:
         reference = [n for n, c in cfg.conditions.items() if not c.is_drop]

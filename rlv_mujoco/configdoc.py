@@ -1,10 +1,11 @@
 """The config reference (docs/config.md) and the resolved config as TOML, both from the field
 declarations of :mod:`rlv_mujoco.config` (every table in ``config.TABLES``).
 
-Regenerate the reference page after changing a declaration::
+Regenerate the reference page after changing a declaration (it writes only where it is told,
+never into the installed package)::
 
-    python -m rlv_mujoco.configdoc            # writes docs/config.md
-    python -m rlv_mujoco.configdoc -          # prints it
+    rlv configdoc docs/config.md              # or: python -m rlv_mujoco.configdoc docs/config.md
+    rlv configdoc -                           # prints it
 
 ``tests/test_configdoc.py`` fails when the committed page differs from what this writes.
 """
@@ -20,8 +21,7 @@ from .config import TABLES, Config, KeyDoc, TableDecl, design_variable_path, SEC
 from .errors import ConfigError
 from .tomlwriter import toml_inline, toml_key, toml_value
 
-REFERENCE_PAGE = Path(__file__).resolve().parents[1] / "docs/config.md"
-REGENERATE = "python -m rlv_mujoco.configdoc"
+REGENERATE = "rlv configdoc docs/config.md"
 
 _INTRO = f"""\
 # Config reference
@@ -30,7 +30,7 @@ _INTRO = f"""\
      Do not edit by hand: change a declaration and regenerate (tests/test_configdoc.py fails
      when this page is stale). -->
 
-A config is one TOML file; `configs/reference.toml` is the reference vehicle. SI units
+A config is one TOML file; `configs/reference.toml` is the reference vehicle (`rlv init` writes it). SI units
 everywhere; hard points are in the paper frame of leg 0 (x radial outward, y up the vehicle
 axis, z tangential; origin at the centre of the vehicle bottom; docs/model.md). Every key can
 be overridden on the command line: `--set damper.p0=3.2e6`, `--set leg.c=[4.1,-1.2,0]`,
@@ -152,7 +152,10 @@ def main(argv: list[str] | None = None) -> int:
     if args == ["-"]:
         sys.stdout.write(text)
         return 0
-    target = Path(args[0]) if args else REFERENCE_PAGE
+    if len(args) != 1:
+        print("usage: python -m rlv_mujoco.configdoc FILE (or - for stdout)", file=sys.stderr)
+        return 2
+    target = Path(args[0])
     target.write_text(text)
     print(f"wrote {target}")
     return 0

@@ -5,6 +5,7 @@ import dataclasses
 import json
 import math
 import tomllib
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -13,16 +14,28 @@ from typer.testing import CliRunner
 
 from rlv_mujoco.cli import app
 from rlv_mujoco.config import SECTIONS, TABLES, Condition, Ground, Range, config_from_dict, load_config, parse_overrides
-from rlv_mujoco.configdoc import REFERENCE_PAGE, REGENERATE, reference_markdown
+from rlv_mujoco.configdoc import REGENERATE, reference_markdown
 from rlv_mujoco.errors import ConfigError
 from rlv_mujoco.tomlwriter import toml_inline, toml_value
 
 runner = CliRunner()
+REFERENCE_PAGE = Path(__file__).resolve().parents[1] / "docs" / "config.md"
 
 
 def test_reference_page_is_current():
     committed = REFERENCE_PAGE.read_text() if REFERENCE_PAGE.is_file() else ""
     assert committed == reference_markdown(), f"docs/config.md is stale: run `{REGENERATE}` and commit it"
+
+
+def test_configdoc_writes_where_it_is_told(tmp_path):
+    target = tmp_path / "sub" / "config.md"
+    done = runner.invoke(app, ["configdoc", str(target)])
+    assert done.exit_code == 0, done.output
+    assert target.read_text() == reference_markdown()
+    printed = runner.invoke(app, ["configdoc", "-"])
+    assert printed.exit_code == 0 and printed.stdout == reference_markdown()
+    missing = runner.invoke(app, ["configdoc"])  # no default target: never into the installed package
+    assert missing.exit_code == 2
 
 
 def test_every_table_and_key_is_declared_and_documented():

@@ -332,7 +332,7 @@ def check_samples(samples: Any, where: str = "samples") -> int:
 def _check_arguments(cfg: Config, samples, target, looks, workers, evaluator) -> tuple[float, list[int]]:
     """The target and the looks of a Monte Carlo, or a one-line error naming what is wrong."""
     if cfg.dispersion is None:
-        raise ConfigError("dispersion: missing table (the touchdown distributions); see configs/reference.toml")
+        raise ConfigError("dispersion: missing table (the touchdown distributions); see reference.toml, which `rlv init` writes")
     check_samples(samples)
     target = cfg.requirements.failure_probability_max if target is None else float(target)
     if not 0.0 < target < 1.0:

@@ -257,7 +257,7 @@ def worst_case(
     start = time.perf_counter()
     space = cfg.condition_space
     if space is None:
-        raise ConfigError("condition_space: missing table (the box of the worst-case search); see configs/reference.toml")
+        raise ConfigError("condition_space: missing table (the box of the worst-case search); see reference.toml, which `rlv init` writes")
     if not space.varied:
         raise ConfigError("condition_space: no dimension varies (every low equals its high)")
     if isinstance(requirements, str):
