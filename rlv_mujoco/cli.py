@@ -25,7 +25,7 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-from . import __version__
+from . import __version__, display
 from .errors import RlvError, output_file, shown, whole_number, writable_dir, write_text_whole
 
 app = typer.Typer(
@@ -348,7 +348,7 @@ def _timestep(timestep: float | None) -> float:
     return dt
 
 
-@command(outputs=("rrd", "plot"))
+@command(outputs=("rrd", "plot", "csv"))
 def simulate(
     config: ConfigArg,
     condition: ConditionOpt,
@@ -356,6 +356,8 @@ def simulate(
     json_: JsonOpt = None,
     rrd: Annotated[Optional[Path], typer.Option(help="Also record the landing for the rerun viewer")] = None,
     plot: Annotated[Optional[Path], typer.Option(help="Also plot the landing to FILE.png")] = None,
+    csv: Annotated[Optional[Path], typer.Option(help="Also write its time series to FILE.csv (every channel, "
+                                                     "SI units in the header)")] = None,
     timestep: TimestepOpt = None,
 ) -> None:
     """Simulate one landing and report its responses."""
@@ -363,7 +365,7 @@ def simulate(
 
     cfg = _load(config, set_)
     dt = _timestep(timestep)
-    result = run(cfg, condition, timestep=dt, record=rrd is not None or plot is not None)
+    result = run(cfg, condition, timestep=dt, record=rrd is not None or plot is not None or csv is not None)
     console = _console(json_)
     console.print(_table(f"Landing {condition} ({config}, {cfg.physics.model} physics)", landing_rows(result, cfg)))
     for note in result.notes:
@@ -382,6 +384,11 @@ def simulate(
 
         plot_landing(result, plot)
         console.print(f"plot written to {plot}")
+    if csv is not None:
+        from .timeseries import write_csv
+
+        write_csv(result, csv)
+        console.print(f"time series written to {csv} ({len(result.trajectory.time)} rows)")
 
 
 @command(outputs=("plot",))
@@ -403,16 +410,13 @@ def compare(
     table = Table(title=f"Landing {condition}, callbacks vs native ({config})", title_justify="left")
     for column in ("response", "callbacks", "native", "difference", "unit"):
         table.add_column(column, justify="right" if column != "response" else "left")
-    units = {"a_max": (1.0, "m/s^2"), "f_max": (1e-3, "kN"), "s_max": (1e3, "mm"), "c_min": (1e3, "mm"),
-             "tilt_max_deg": (1.0, "deg")}
-    for key, difference in result.differences().items():
-        scale, unit = units[key]
-        table.add_row(key, f"{getattr(result.callbacks, key) * scale:.4g}", f"{getattr(result.native, key) * scale:.4g}",
-                      "-" if difference is None else f"{100 * difference:+.2f} %", unit)
-    for key, unit in (("energy_error", "%"), ("wall_time", "s")):
-        scale = 100.0 if unit == "%" else 1.0
-        table.add_row(key, f"{getattr(result.callbacks, key) * scale:.3g}", f"{getattr(result.native, key) * scale:.3g}",
-                      "", unit)
+    for key, difference in result.differences().items():  # the registry's display units, as in simulate
+        table.add_row(key, display.number(key, getattr(result.callbacks, key)),
+                      display.number(key, getattr(result.native, key)),
+                      "-" if difference is None else f"{100 * difference:+.2f} %", display.unit(key))
+    for key in ("energy_error", "wall_time"):
+        table.add_row(key, display.number(key, getattr(result.callbacks, key), 3),
+                      display.number(key, getattr(result.native, key), 3), "", display.unit(key, "s"))
     console.print(table)
     for note in result.native.notes:
         console.print(f"note: {note}")
@@ -500,9 +504,9 @@ def conditions(
     console.print(table)
     for ref in result.reference:
         console.print(
-            f"reference {ref.get('name')}: a_max {ref['a_max']:.2f} m/s^2, f_max {ref['f_max'] / 1e3:.1f} kN, "
-            f"s_max {ref['s_max'] * 1e3:.1f} mm, c_min {ref['c_min'] * 1e3:.1f} mm" if ref.get("error") is None
-            else f"reference {ref.get('name')}: failed ({ref['error']})"
+            f"reference {ref.get('name')}: " + ", ".join(f"{key} {display.quantity(key, ref[key])}"
+                                                         for key in ("a_max", "f_max", "s_max", "c_min"))
+            if ref.get("error") is None else f"reference {ref.get('name')}: failed ({ref['error']})"
         )
     summary = result.to_dict()
     console.print(f"tip-overs: {summary['tipped']}, failed runs: {summary['failed']}")
@@ -554,8 +558,9 @@ def droptest(
     for row in res.channels:
         measured = row.get("measured_peak") is not None
         table.add_row(
-            row['channel'], f"{row['simulated_peak']:.4g} {row['unit']}", f"{row['simulated_peak_time']:.3f}",
-            f"{row['measured_peak']:.4g}" if measured else "-", f"{row['measured_peak_time']:.3f}" if measured else "-",
+            row['channel'], display.quantity(row['channel'], row['simulated_peak'], row['unit']),
+            f"{row['simulated_peak_time']:.3f}",
+            display.number(row['channel'], row['measured_peak']) if measured else "-", f"{row['measured_peak_time']:.3f}" if measured else "-",
             f"{100 * row['peak_error']:+.1f} %" if row.get("peak_error") is not None else "-", f"{row['time_error']:+.3f}" if measured else "-",
         )
     console.print(table)
@@ -675,7 +680,7 @@ def fit(
     for column in ("kernel", "n used", "excluded", "CV R^2", "test RMSE", "test R^2"):
         table.add_column(column, justify="right")
     for name, row in report.responses.items():
-        rmse = "-" if row["test_rmse"] is None else f"{row['test_rmse']:.4g} {row['unit']}"
+        rmse = "-" if row["test_rmse"] is None else display.quantity(name, row["test_rmse"], row["unit"])
         table.add_row(name, row["kernel"], str(row["n_used"]), str(row["n_excluded"]),
                       "-" if row["cv_r2"] is None else f"{row['cv_r2']:.4f}", rmse,
                       "-" if row["test_r2"] is None else f"{row['test_r2']:.4f}")
@@ -706,8 +711,8 @@ def _optimum_tables(console: Console, study) -> None:
     for column in ("requirement", "value", "limit", "met"):
         checks.add_column(column, justify="right")
     for name, check in chosen.checks.items():
-        checks.add_row(name, f"{check.value:.4g}" if not isinstance(check.value, bool) else str(check.value),
-                       str(check.limit), "yes" if check.ok else Text("no", style="red"))
+        checks.add_row(name, display.quantity(name, check.value), display.quantity(name, check.limit),
+                       "yes" if check.ok else Text("no", style="red"))
     console.print(checks)
     table13 = Table(title="Surrogate vs real (Table 13)", title_justify="left")
     for column in ("response", "unit", "surrogate", "real", "error %"):
@@ -904,8 +909,10 @@ def _montecarlo_tables(console: Console, result) -> None:
         worst.add_column(column, justify="right")
     worst.add_column("condition")
     for name, run in result.worst_runs.items():
-        worst.add_row(name, f"{run['value']:.4g}", f"{run['limit']:g}", f"{run['margin']:+.3g}", str(run["sample"]),
-                      _where(run["condition"]))
+        key = run["response"]
+        worst.add_row(name, display.quantity(key, run["value"]), display.quantity(key, run["limit"]),
+                      ("+" if run["margin"] >= 0 else "") + display.quantity(key, run["margin"], digits=3),
+                      str(run["sample"]), _where(run["condition"]))
     console.print(worst)
     for item in result.untrusted[:5]:
         console.print(f"untrusted landing {item['sample']}: {item['error']}")
@@ -1017,8 +1024,10 @@ def worstcase(
         table.add_column(column, justify="right")
     table.add_column("condition")
     for name, case in result.cases.items():
-        table.add_row(name, f"{case.value:.4g}", f"{case.limit:g}",
-                      f"{case.margin:+.3g}" + (" FAILS" if case.fails else ""), case.found_by, _where(case.condition))
+        key = case.response
+        table.add_row(name, display.quantity(key, case.value), display.quantity(key, case.limit),
+                      ("+" if case.margin >= 0 else "") + display.quantity(key, case.margin, digits=3)
+                      + (" FAILS" if case.fails else ""), case.found_by, _where(case.condition))
     console.print(table)
     for note in result.notes:
         console.print(f"note: {note}")
