@@ -14,6 +14,7 @@ import functools
 import json
 import math
 import os
+import shlex
 import signal
 import sys
 import threading
@@ -221,7 +222,7 @@ def init(
 
     written = init_dir(directory, force=force)
     out.print("wrote " + ", ".join(str(path) for path in written), soft_wrap=True)
-    cd = "" if directory.resolve() == Path.cwd().resolve() else f"cd {directory} && "
+    cd = "" if directory.resolve() == Path.cwd().resolve() else f"cd {shlex.quote(str(directory))} && "
     out.print(f"next ({HOWTO_NAME} says more): {cd}rlv simulate reference.toml -c cond1", soft_wrap=True)
 
 
