@@ -46,7 +46,7 @@ CHANGES = (("a_max", "a_max, cond1", "cond1", "a_max"), ("f_max", "f_max, cond1"
 
 def paper_changes() -> dict[str, float]:
     """The paper's Table 12 changes (AMGA, two conditions), as the study reports them."""
-    for module in ("rlv_mujoco.reproduce", "rlv_mujoco.study.reproduce", "rlv_mujoco.study"):
+    for module in ("rlv_mujoco.study.results", "rlv_mujoco.reproduce"):
         try:
             found = getattr(importlib.import_module(module), "PAPER_CHANGES", None)
         except ImportError:
