@@ -16,12 +16,12 @@ PACKAGE = ROOT / "rlv_mujoco"
 #: The floors, bottom up (docs/architecture.md). A module is matched by its dotted name or the
 #: longest prefix listed ("rlv_mujoco.doe" covers rlv_mujoco.doe.store).
 FLOORS: list[tuple[str, ...]] = [
-    ("_version", "errors", "numeric", "tomlwriter", "responses"),
+    ("_version", "errors", "numeric", "progress", "tomlwriter", "responses", "display", "resources"),
     ("config", "configdoc"),
     ("geometry", "forces", "terrain", "stability"),
     ("vehicle",),
     ("_laws", "landing", "native_model"),
-    ("parallel", "record", "conditions", "droptest", "doe", "surrogate"),
+    ("parallel", "record", "timeseries", "conditions", "droptest", "doe", "surrogate"),
     ("optim", "robust"),
     ("figures",),
     ("study.results", "study.directory", "study.steps", "study.fit", "study.robust", "study.report",

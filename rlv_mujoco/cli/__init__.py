@@ -6,6 +6,7 @@ Every output path a command takes is checked before its work (:func:`~rlv_mujoco
 consoles interpret no rich markup, so a key or a path like ``time [s]`` or ``[/x]`` comes out whole.
 
     app        the typer app, the consoles, the command decorator, the shared options
+    project    init, configdoc
     landing    config, geometry, model, simulate, compare, view
     sweeps     conditions, droptest, doe, sensitivity, fit
     study      optimize, reproduce
@@ -15,7 +16,7 @@ The command modules register their commands on ``app`` as they are imported, in 
 (the order of ``rlv --help``).
 """
 
-from . import landing, sweeps, study, robust  # noqa: F401  (each registers its commands)
+from . import project, landing, sweeps, study, robust  # noqa: F401  (each registers its commands)
 from .app import app, main
 from .landing import landing_rows
 

@@ -26,9 +26,10 @@ from rich.text import Text
 
 from .._version import __version__
 from ..config import load_config, parse_overrides
-from ..errors import RlvError, os_error_message, output_file, shown, whole_number, writable_dir, write_text_whole
+from ..errors import ConfigError, RlvError, os_error_message, output_file, shown, whole_number, writable_dir, write_text_whole
 from ..numeric import jsonable
 from ..parallel import check_workers, default_workers
+from ..resources import INIT_HINT
 from .progress import phase_progress, single_progress
 
 app = typer.Typer(
@@ -55,7 +56,7 @@ def _main(version: Annotated[bool, typer.Option("--version", help="Print the ver
     """Landing-leg design for reusable launch vehicles: MuJoCo landings, DOE, surrogates,
     collaborative optimisation."""
 
-ConfigArg = Annotated[Path, typer.Argument(help="TOML config (e.g. configs/reference.toml)", show_default=False)]
+ConfigArg = Annotated[Path, typer.Argument(help="TOML config (e.g. reference.toml, written by rlv init)", show_default=False)]
 SetOpt = Annotated[
     Optional[list[str]],
     typer.Option("--set", help="Override a config value: --set damper.p0=3.2e6 (repeatable)", show_default=False),
@@ -152,7 +153,12 @@ def command(name: str | None = None, *, outputs: tuple[str, ...] = (), output_di
 
 
 def load_cfg(config: Path, overrides: list[str] | None):
-    return load_config(config, parse_overrides(overrides))
+    try:
+        return load_config(config, parse_overrides(overrides))
+    except ConfigError as exc:
+        if not os.path.exists(config):  # a newcomer without a config: say how to get one
+            raise ConfigError(f"{exc} ({INIT_HINT})") from None
+        raise
 
 
 def write_json_output(target: str | None, payload: dict) -> None:

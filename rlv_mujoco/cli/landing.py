@@ -9,6 +9,7 @@ from typing import Annotated, Optional
 import typer
 from rich.table import Table
 
+from .. import display
 from ..configdoc import config_defaults, config_toml
 from ..errors import RlvError, shown, write_text_whole
 from ..figures import plot_comparison, plot_landing
@@ -17,6 +18,7 @@ from ..landing import simulate as land
 from ..native_model import compare_paths, model_xml
 from ..record import open_viewer, record_deploy, record_landing, recording_enabled
 from ..responses import LANDING_RESPONSES
+from ..timeseries import write_csv
 from ..vehicle import TIMESTEP
 from .app import (
     ConfigArg, JsonOpt, SetOpt, command, console_for, load_cfg, out, quantity_table,
@@ -136,7 +138,7 @@ def _timestep(timestep: float | None) -> float:
     return dt
 
 
-@command(outputs=("rrd", "plot"))
+@command(outputs=("rrd", "plot", "csv"))
 def simulate(
     config: ConfigArg,
     condition: ConditionOpt,
@@ -144,12 +146,14 @@ def simulate(
     json_: JsonOpt = None,
     rrd: Annotated[Optional[Path], typer.Option(help="Also record the landing for the rerun viewer")] = None,
     plot: Annotated[Optional[Path], typer.Option(help="Also plot the landing to FILE.png")] = None,
+    csv: Annotated[Optional[Path], typer.Option(help="Also write its time series to FILE.csv (every channel, "
+                                                     "SI units in the header)")] = None,
     timestep: TimestepOpt = None,
 ) -> None:
     """Simulate one landing and report its responses."""
     cfg = load_cfg(config, set_)
     dt = _timestep(timestep)
-    result = land(cfg, condition, timestep=dt, record=rrd is not None or plot is not None)
+    result = land(cfg, condition, timestep=dt, record=rrd is not None or plot is not None or csv is not None)
     console = console_for(json_)
     console.print(quantity_table(f"Landing {condition} ({config}, {cfg.physics.model} physics)", landing_rows(result, cfg)))
     for note in result.notes:
@@ -164,6 +168,9 @@ def simulate(
     if plot is not None:
         plot_landing(result, plot)
         console.print(f"plot written to {plot}")
+    if csv is not None:
+        write_csv(result, csv)
+        console.print(f"time series written to {csv} ({len(result.trajectory.time)} rows)")
 
 
 @command(outputs=("plot",))
@@ -183,16 +190,13 @@ def compare(
     table = Table(title=f"Landing {condition}, callbacks vs native ({config})", title_justify="left")
     for column in ("response", "callbacks", "native", "difference", "unit"):
         table.add_column(column, justify="right" if column != "response" else "left")
-    units = {"a_max": (1.0, "m/s^2"), "f_max": (1e-3, "kN"), "s_max": (1e3, "mm"), "c_min": (1e3, "mm"),
-             "tilt_max_deg": (1.0, "deg")}
-    for key, difference in result.differences().items():
-        scale, unit = units[key]
-        table.add_row(key, f"{getattr(result.callbacks, key) * scale:.4g}", f"{getattr(result.native, key) * scale:.4g}",
-                      "-" if difference is None else f"{100 * difference:+.2f} %", unit)
-    for key, unit in (("energy_error", "%"), ("wall_time", "s")):
-        scale = 100.0 if unit == "%" else 1.0
-        table.add_row(key, f"{getattr(result.callbacks, key) * scale:.3g}", f"{getattr(result.native, key) * scale:.3g}",
-                      "", unit)
+    for key, difference in result.differences().items():  # the registry's display units, as in simulate
+        table.add_row(key, display.number(key, getattr(result.callbacks, key)),
+                      display.number(key, getattr(result.native, key)),
+                      "-" if difference is None else f"{100 * difference:+.2f} %", display.unit(key))
+    for key in ("energy_error", "wall_time"):
+        table.add_row(key, display.number(key, getattr(result.callbacks, key), 3),
+                      display.number(key, getattr(result.native, key), 3), "", display.unit(key, "s"))
     console.print(table)
     for note in result.native.notes:
         console.print(f"note: {note}")

@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from .. import display
 from ..errors import RlvError, write_text_whole
 from ..figures import plot_montecarlo
 from ..landing import load_native_laws
@@ -64,8 +65,10 @@ def _montecarlo_tables(console: Console, result) -> None:
         worst.add_column(column, justify="right")
     worst.add_column("condition")
     for name, run in result.worst_runs.items():
-        worst.add_row(name, f"{run['value']:.4g}", f"{run['limit']:g}", f"{run['margin']:+.3g}", str(run["sample"]),
-                      _where(run["condition"]))
+        key = run["response"]
+        worst.add_row(name, display.quantity(key, run["value"]), display.quantity(key, run["limit"]),
+                      ("+" if run["margin"] >= 0 else "") + display.quantity(key, run["margin"], digits=3),
+                      str(run["sample"]), _where(run["condition"]))
     console.print(worst)
     for item in result.untrusted[:5]:
         console.print(f"untrusted landing {item['sample']}: {item['error']}")
@@ -160,8 +163,10 @@ def worstcase(
         table.add_column(column, justify="right")
     table.add_column("condition")
     for name, case in result.cases.items():
-        table.add_row(name, f"{case.value:.4g}", f"{case.limit:g}",
-                      f"{case.margin:+.3g}" + (" FAILS" if case.fails else ""), case.found_by, _where(case.condition))
+        key = case.response
+        table.add_row(name, display.quantity(key, case.value), display.quantity(key, case.limit),
+                      ("+" if case.margin >= 0 else "") + display.quantity(key, case.margin, digits=3)
+                      + (" FAILS" if case.fails else ""), case.found_by, _where(case.condition))
     console.print(table)
     for note in result.notes:
         console.print(f"note: {note}")

@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
+from .. import display
 from ..errors import RlvError
 from ..study.directory import StudyDir
 from ..study.pipeline import check_robust_stage
@@ -42,8 +43,8 @@ def _optimum_tables(console: Console, study) -> None:
     for column in ("requirement", "value", "limit", "met"):
         checks.add_column(column, justify="right")
     for name, check in chosen.checks.items():
-        checks.add_row(name, f"{check.value:.4g}" if not isinstance(check.value, bool) else str(check.value),
-                       str(check.limit), "yes" if check.ok else Text("no", style="red"))
+        checks.add_row(name, display.quantity(name, check.value), display.quantity(name, check.limit),
+                       "yes" if check.ok else Text("no", style="red"))
     console.print(checks)
     table13 = Table(title="Surrogate vs real (Table 13)", title_justify="left")
     for column in ("response", "unit", "surrogate", "real", "error %"):

@@ -10,6 +10,7 @@ import typer
 from rich.table import Table
 
 from .. import conditions as cond_mod
+from .. import display
 from ..config import parse_overrides
 from ..doe import DoeStore, default_conditions, run_doe
 from ..doe.sensitivity import sensitivity as main_effects
@@ -67,9 +68,9 @@ def conditions(
     console.print(table)
     for ref in result.reference:
         console.print(
-            f"reference {ref.get('name')}: a_max {ref['a_max']:.2f} m/s^2, f_max {ref['f_max'] / 1e3:.1f} kN, "
-            f"s_max {ref['s_max'] * 1e3:.1f} mm, c_min {ref['c_min'] * 1e3:.1f} mm" if ref.get("error") is None
-            else f"reference {ref.get('name')}: failed ({ref['error']})"
+            f"reference {ref.get('name')}: " + ", ".join(f"{key} {display.quantity(key, ref[key])}"
+                                                         for key in ("a_max", "f_max", "s_max", "c_min"))
+            if ref.get("error") is None else f"reference {ref.get('name')}: failed ({ref['error']})"
         )
     summary = result.to_dict()
     console.print(f"tip-overs: {summary['tipped']}, failed runs: {summary['failed']}")
@@ -116,8 +117,9 @@ def droptest(
     for row in res.channels:
         measured = row.get("measured_peak") is not None
         table.add_row(
-            row['channel'], f"{row['simulated_peak']:.4g} {row['unit']}", f"{row['simulated_peak_time']:.3f}",
-            f"{row['measured_peak']:.4g}" if measured else "-", f"{row['measured_peak_time']:.3f}" if measured else "-",
+            row['channel'], display.quantity(row['channel'], row['simulated_peak'], row['unit']),
+            f"{row['simulated_peak_time']:.3f}",
+            display.number(row['channel'], row['measured_peak']) if measured else "-", f"{row['measured_peak_time']:.3f}" if measured else "-",
             f"{100 * row['peak_error']:+.1f} %" if row.get("peak_error") is not None else "-", f"{row['time_error']:+.3f}" if measured else "-",
         )
     console.print(table)
@@ -228,7 +230,7 @@ def fit(
     for column in ("kernel", "n used", "excluded", "CV R^2", "test RMSE", "test R^2"):
         table.add_column(column, justify="right")
     for name, row in report.responses.items():
-        rmse = "-" if row["test_rmse"] is None else f"{row['test_rmse']:.4g} {row['unit']}"
+        rmse = "-" if row["test_rmse"] is None else display.quantity(name, row["test_rmse"], row["unit"])
         table.add_row(name, row["kernel"], str(row["n_used"]), str(row["n_excluded"]),
                       "-" if row["cv_r2"] is None else f"{row['cv_r2']:.4f}", rmse,
                       "-" if row["test_r2"] is None else f"{row['test_r2']:.4f}")

@@ -21,6 +21,7 @@ from ..doe import default_conditions, run_doe
 from ..errors import ConfigError, RlvError
 from ..optim.landing_problem import front_igd
 from ..progress import Phases, no_phases
+from ..resources import INIT_HINT
 from .directory import StudyDir, read_json_or_none, write_json
 from .fit import fit_doe, fit_inputs
 from .report import draw_fit_figure, draw_optimize_figures, draw_robust_figures, write_report
@@ -39,7 +40,7 @@ def check_robust_stage(cfg: Config, robust: RobustSettings | None) -> None:
     only fail, after the DOE and the CO (minutes to hours). Refused at the start, one line."""
     if robust is not None and cfg.dispersion is None:
         raise ConfigError("dispersion: missing table, which the robust stage lands the designs across "
-                          "(see configs/reference.toml); add one, or run without the robust stage (--no-robust)")
+                          f"(reference.toml has one: {INIT_HINT}); add one, or run without the robust stage (--no-robust)")
 
 
 class _Run:
