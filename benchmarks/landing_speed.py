@@ -47,7 +47,7 @@ def main() -> None:
         total.append(time.perf_counter() - start)
         full.append(result.wall_time)
         full_recorded.append(simulate(cfg, "cond1", record=True).wall_time)
-        python.append(simulate(cfg, "cond1", record=False, native=False).wall_time)
+        python.append(simulate(cfg, "cond1", record=False, compiled=False).wall_time)
         bare.append(bare_stepping(cfg, "cond1"))
     med = statistics.median
     ratios = [f / b for f, b in zip(full, bare)]
@@ -64,7 +64,7 @@ def main() -> None:
         f"| landing, native force laws (the stepping loop, default) | {med(full) * 1e3:.1f} ms | {med(full) / 5000 * 1e6:.1f} us |",
         f"| the same, trajectory kept (record=True) | {med(full_recorded) * 1e3:.1f} ms | {med(full_recorded) / 5000 * 1e6:.1f} us |",
         f"| whole simulate() call (build, initial state, responses) | {med(total) * 1e3:.1f} ms | |",
-        f"| landing, the same laws as Python callbacks (native=False) | {med(python) * 1e3:.1f} ms | {med(python) / 5000 * 1e6:.1f} us |",
+        f"| landing, the same laws as Python callbacks (compiled=False) | {med(python) * 1e3:.1f} ms | {med(python) / 5000 * 1e6:.1f} us |",
         f"| bare MuJoCo stepping, same model, no callbacks | {med(bare) * 1e3:.1f} ms | {med(bare) / 5000 * 1e6:.1f} us |",
         "",
         f"Ratio landing / bare stepping: median {med(ratios):.2f}x (min {min(ratios):.2f}x, max {max(ratios):.2f}x); "

@@ -36,7 +36,7 @@ def pin(cfg, points: int):
 
 def timed(cfg, native: bool) -> tuple[float, float]:
     cpu = time.process_time()
-    result = simulate(cfg, "cond1", record=False, native=native, extend=False)  # the same 5000 steps each
+    result = simulate(cfg, "cond1", record=False, compiled=native, extend=False)  # the same 5000 steps each
     return result.wall_time, time.process_time() - cpu
 
 

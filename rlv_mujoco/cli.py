@@ -358,7 +358,7 @@ def compare(
     timestep: TimestepOpt = None,
 ) -> None:
     """Land one condition with both physics paths (the callbacks and stock MuJoCo's native model)."""
-    from .native_model import compare_paths
+    from .landing import compare_paths
 
     cfg = _load(config, set_)
     dt = _timestep(timestep)

@@ -37,7 +37,7 @@ from scipy.stats import qmc
 
 from .config import CONDITION_DIMENSIONS, Config, ConditionSpace, config_from_dict
 from .errors import ConfigError, RlvError, whole_number
-from .landing import load_native_laws, simulate
+from .landing import load_compiled_laws, simulate
 from .parallel import check_workers, map_batches
 from .responses import ranked, response, response_keys
 from .tomlwriter import toml_key, toml_value
@@ -189,7 +189,7 @@ def run_conditions(
     batches = [list(range(i, min(i + size, total))) for i in range(0, total, size)]
     work = [[conditions[i] for i in batch] for batch in batches]
     for index, batch_records in map_batches(_run_batch, work, args=(dict(cfg.raw), timestep),
-                                            workers=workers, pool=pool, prepare=load_native_laws):
+                                            workers=workers, pool=pool, prepare=load_compiled_laws):
         for i, record in zip(batches[index], batch_records):
             records[i] = record
         done += len(batch_records)

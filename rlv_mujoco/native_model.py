@@ -25,37 +25,39 @@ or many at a time.
 """
 
 from __future__ import annotations
-
-import functools
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import mujoco
 import numpy as np
 from mujoco import rollout
-from numpy.polynomial.polynomial import polyint, polyval
-from scipy.optimize import brentq, least_squares
 
-from . import forces
-from .config import Condition, Config, apply_design, with_overrides
+from .config import Condition, Config, apply_design
 from .errors import ConfigError, GeometryError, RlvError, SimulationError
 from .geometry import geometry
-from .landing import (
-    ENERGY_ERROR_LIMIT, EXTENSION_CHUNK, GroundFrame, LandingResult, Trajectory,
-    _Judge, _run_length, body_axis, initial_state as landing_initial_state, landing_outcome, leg_responses, run_limit,
-    simulate, tilt_deg,
+from .landing_result import (
+    EXTENSION_CHUNK, Judge, LandingResult, Trajectory, body_axis, build_result, cg_acceleration, run_length,
+    run_limit, tilt_deg,
 )
+from .native_mapping import (  # the mapping's public names, importable from here as before
+    AIR_END_FRACTION, AIR_FIT_ERROR_LIMIT, AIR_FIT_POINTS, CONTACT_FIT_ERROR_LIMIT, CONTACT_FIT_POINTS,
+    CONTACT_LOAD_FACTOR, PENALTY_IMPEDANCE, NativeMapping, contact_spring_energy, contact_spring_force,
+    design_contact_load, impedance_ratio, native_mapping, penalty_solref, strut_force,
+)
+from .touchdown import GroundFrame, initial_state as landing_initial_state
 from .vehicle import TIMESTEP, VehicleModel, build_spec, vehicle_model
 
-PENALTY_IMPEDANCE = 1e-3  # d of contacts, limits, seal at full depth: added mass d/(1-d) of theirs
+__all__ = [
+    "NativeVehicle", "build_native_spec", "build_native", "touchdown", "run_rollout", "landing_result",
+    "simulate_native", "model_xml", "rollout_landings", "hull_distances", "ROLLOUT_CHUNK",
+    # the mapping (rlv_mujoco.native_mapping), importable from here as before
+    "AIR_END_FRACTION", "AIR_FIT_ERROR_LIMIT", "AIR_FIT_POINTS", "CONTACT_FIT_ERROR_LIMIT", "CONTACT_FIT_POINTS",
+    "CONTACT_LOAD_FACTOR", "PENALTY_IMPEDANCE", "NativeMapping", "contact_spring_energy", "contact_spring_force",
+    "design_contact_load", "impedance_ratio", "native_mapping", "penalty_solref", "strut_force",
+]
+
 STICK_IMPEDANCE = 0.9  # d of the pad friction rows: sticking is near-hard, as in MuJoCo's default
-CONTACT_FIT_ERROR_LIMIT = 0.02  # largest error of the contact spring's fit, of its force at the fit load
-CONTACT_FIT_POINTS = 400
-AIR_FIT_ERROR_LIMIT = 0.05  # largest relative error of the air spring's cubic over its range
-AIR_FIT_POINTS = 400
-AIR_END_FRACTION = 2.0 / 3.0  # the second cubic covers this much of the stroke left past the first
-CONTACT_LOAD_FACTOR = 2.0  # the contact fit covers pad loads up to this times design_contact_load
 ROLL_MARGIN = 30.0  # rolling friction of the footpads, in units of the moment sliding friction puts on them
 SHELL_MASS_FRACTION = 1e-3  # of the lower mass, left on the shell when the footpad takes the rest
 PAIRS_PER_PAD = 2  # the contact spring and the contact damper
@@ -70,193 +72,6 @@ CONTACT_FIELDS = (  # MuJoCo writes them in its enum order: keep this one
     ("linvel", mujoco.mjtConDataField.mjCONDATA_LINVEL, 3),
 )
 _DISTANCE_CUTOFF = 0.5  # m, as the callback path caps its pad distances
-
-
-# --- the mapping (pure: numbers from the config) ------------------------------------------------
-
-
-@dataclass(frozen=True)
-class NativeMapping:
-    """The native strut and ground, in SI units, as derived from a config and condition."""
-
-    lock_length: float           # m, pillar length at stroke 0 (deployed, locked)
-    air: tuple[float, float, float, float]  # F(S) = air[0] + air[1] S + air[2] S^2 + air[3] S^3, N
-    air_fit_stroke: float        # m, the first cubic covers strokes [0, this]
-    air_end: tuple[float, float, float, float]  # added beyond air_fit_stroke: air_end(S - air_fit_stroke)
-    air_end_stroke: float        # m, the second cubic covers [air_fit_stroke, this]
-    air_fit_error: float         # largest |fit / law - 1| over [0, air_end_stroke]
-    oil: float                   # N s^2/m^2, F_oil = oil S'|S'| both ways (the compression orifice)
-    oil_extension_ratio: float   # the callback law's extension / compression coefficient
-    seal_force: float            # N, friction loss (the seal's breakout force)
-    seal_damping: float          # N s/m, slope of the seal's stick regime: F_s0 / seal_v
-    stop_stiffness: float        # N/m, both tendon limits
-    stroke_limit: float          # m
-    lock_stroke: float           # m, stroke where the native strut rests on its lock (force zero)
-    contact_solimp: tuple[float, float, float, float, float]  # MuJoCo's [dmin, dmax, width (m), midpoint, power]
-    contact_stiffness: float     # N/m: spring K (d/dmax)^2 q, d the impedance of solimp at q
-    contact_damping: float       # N s/m: damper C (d/dmax) q', d the impedance of damping_solimp
-    damping_solimp: tuple[float, float, float, float, float]  # ramps d/dmax from 0.1 to 1 over IMPACT's depth
-    contact_load: float          # N, the spring follows IMPACT's up to this pad load
-    contact_penetration: float   # m, IMPACT's penetration at contact_load: the fit's range
-    contact_fit_error: float     # largest |fit - k q^e| over the range, of k q^e at its top
-    friction: float              # MuJoCo's Coulomb coefficient: mu_dynamic * friction_scale
-    friction_damping: float      # N s/m, slope of the stick regime: friction * design load / v_static
-
-    def air_force(self, stroke):
-        """The native air spring: the first cubic, plus the second past air_fit_stroke."""
-        stroke = np.asarray(stroke, float)
-        beyond = np.maximum(stroke - self.air_fit_stroke, 0.0)
-        return polyval(stroke, self.air) + polyval(beyond, self.air_end)
-
-    def air_energy(self, stroke):
-        """Work stored in the native air spring from stroke 0."""
-        stroke = np.asarray(stroke, float)
-        beyond = np.maximum(stroke - self.air_fit_stroke, 0.0)
-        return polyval(stroke, polyint(self.air)) + polyval(beyond, polyint(self.air_end))
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-def design_contact_load(cfg: Config) -> float:
-    """Pad load (N) with the landed mass decelerating at the acceleration requirement."""
-    mass = cfg.vehicle.mass + cfg.vehicle.legs * cfg.leg.lower_mass
-    return mass * (cfg.vehicle.gravity + cfg.requirements.accel_max) / cfg.vehicle.legs
-
-
-def impedance_ratio(penetration, solimp) -> np.ndarray:
-    """d(q) / dmax of MuJoCo's impedance curve (solimp) at ``penetration``."""
-    dmin, dmax, width, midpoint, power = solimp
-    x = np.clip(np.asarray(penetration, float) / width, 0.0, 1.0)
-    below = x**power / midpoint ** (power - 1.0)
-    above = 1.0 - (1.0 - x) ** power / (1.0 - midpoint) ** (power - 1.0)
-    return (dmin + np.where(x <= midpoint, below, above) * (dmax - dmin)) / dmax
-
-
-@functools.lru_cache(maxsize=16)
-def _unit_hertz_fit(exponent: float) -> tuple[tuple[float, ...], float]:
-    """MuJoCo's soft-contact spring K (d/dmax)^2 q fitted to q^exponent on q in [0, 1] (units of
-    the fit range): (K, dmin/dmax, width, midpoint, power) and the largest error. The impedance
-    is the only place MuJoCo lets the force grow faster than linearly with the penetration."""
-    q = np.linspace(0.0, 1.0, CONTACT_FIT_POINTS)
-    target = q**exponent
-    # relative error where the force is large, absolute near zero: the pads rest at a tenth of
-    # the fit load and land at a third of it
-    weight = 1.0 / (target + 0.2)
-
-    def residual(v):
-        stiffness, floor, width, midpoint, power = v
-        return (stiffness * impedance_ratio(q, (floor, 1.0, width, midpoint, power)) ** 2 * q - target) * weight
-
-    lower = [1e-3, mujoco.mjMINIMP / PENALTY_IMPEDANCE, 0.05, mujoco.mjMINIMP, 1.0]
-    upper = [1e3, 1.0, 10.0, 1.0 - mujoco.mjMINIMP, 30.0]
-    fits = [least_squares(residual, [1.5, 0.5, 2.0, midpoint, power], bounds=(lower, upper))
-            for midpoint, power in ((1e-3, 8.0), (0.3, 3.0), (0.7, 1.5))]
-    best = min(fits, key=lambda fit: fit.cost)
-    return tuple(map(float, best.x)), float(np.max(np.abs(best.fun / weight)))
-
-
-def _fit_cubic(stroke: np.ndarray, force: np.ndarray, constant: float) -> tuple[float, ...]:
-    """Least-squares cubic in ``stroke`` through ``constant`` at stroke 0."""
-    basis = np.column_stack([stroke, stroke**2, stroke**3])
-    rest, *_ = np.linalg.lstsq(basis, force - constant, rcond=None)
-    return (constant, *map(float, rest))
-
-
-def _fit_air_spring(cfg: Config, top: float, end: float) -> tuple[tuple[float, ...], tuple[float, ...], float]:
-    """Two cubics for the air spring (MuJoCo's tendon springs are cubics): through the preload
-    over [0, top], then one more from zero at ``top`` for the rise toward the stroke limit over
-    [top, end] (a second tendon, slack below ``top``). And the largest relative error."""
-    d = cfg.damper
-    stroke = np.linspace(0.0, top, AIR_FIT_POINTS)
-    law = forces.air_force(stroke, d)
-    first = _fit_cubic(stroke, law, float(law[0]))
-    end_stroke = np.linspace(top, end, AIR_FIT_POINTS)
-    end_law = forces.air_force(end_stroke, d)
-    second = _fit_cubic(end_stroke - top, end_law - polyval(end_stroke, first), 0.0)
-    both = np.concatenate([stroke, end_stroke[1:]])
-    fit = polyval(both, first) + polyval(np.maximum(both - top, 0.0), second)
-    if np.any(np.diff(fit) <= 0.0):
-        raise ConfigError(
-            f"physics.air_fit_stroke: the cubic fit of the air spring over [0, {top:g}] m is not "
-            "rising throughout; use a shorter range or physics.model = \"callbacks\""
-        )
-    return first, second, float(np.max(np.abs(fit / np.concatenate([law, end_law[1:]]) - 1.0)))
-
-
-def native_mapping(cfg: Config, cond: Condition | None = None) -> NativeMapping:
-    """The native model's strut and ground for ``cfg`` (in ``cond``'s friction); a ConfigError
-    names what cannot be represented (docs/native.md)."""
-    d, c = cfg.damper, cfg.contact
-    if cfg.ground.kind != "plane":
-        raise ConfigError(
-            "ground.kind: the native model needs a plane ground (MuJoCo makes several contacts per "
-            "pad on a height field, each with the whole pad stiffness); use physics.model = \"callbacks\""
-        )
-    if d.orifice_profile is not None:  # a tendon's damping cannot change with its length
-        raise ConfigError(
-            "damper.orifice_profile: the native model's orifice is one coefficient for the whole stroke, "
-            "a metering pin is not; use physics.model = \"callbacks\""
-        )
-    top = cfg.physics.air_fit_stroke or cfg.requirements.stroke_max
-    if top >= d.stroke_limit:
-        field = "physics.air_fit_stroke" if cfg.physics.air_fit_stroke else "requirements.stroke_max (the air fit's default)"
-        raise ConfigError(f"{field}: must be below damper.stroke_limit ({d.stroke_limit:g} m) for the native model, got {top:g}")
-    end = top + AIR_END_FRACTION * (d.stroke_limit - top)
-    air, air_end, error = _fit_air_spring(cfg, top, end)
-    if error > AIR_FIT_ERROR_LIMIT:
-        raise ConfigError(
-            f"physics.air_fit_stroke: the cubic fits of the air spring over [0, {top:g}, {end:.3g}] m are off "
-            f"by {100 * error:.1f} % (limit {100 * AIR_FIT_ERROR_LIMIT:g} %); use a shorter range or "
-            "physics.model = \"callbacks\""
-        )
-    coefficients = forces.damper_coefficients(d)
-    load = cfg.physics.contact_load or CONTACT_LOAD_FACTOR * design_contact_load(cfg)
-    penetration = (load / c.stiffness) ** (1.0 / c.exponent)
-    (unit_stiffness, floor, width, midpoint, power), contact_error = _unit_hertz_fit(float(c.exponent))
-    if contact_error > CONTACT_FIT_ERROR_LIMIT:
-        raise ConfigError(
-            f"contact.exponent: MuJoCo's soft contact cannot follow IMPACT's k q^{c.exponent:g} (its best "
-            f"fit is off by {100 * contact_error:.1f} % of the force, limit {100 * CONTACT_FIT_ERROR_LIMIT:g} %); "
-            "use physics.model = \"callbacks\""
-        )
-    solimp = (floor * PENALTY_IMPEDANCE, PENALTY_IMPEDANCE, width * penetration, midpoint, power)
-    scale = 1.0 if cond is None else cond.friction_scale
-    # The strut's rest: fitted air spring against the lock's stiffness (stroke < 0).
-    lock_stroke = brentq(lambda s: float(polyval(s, air)) + d.stop_stiffness * s,
-                         -2.0 * air[0] / d.stop_stiffness, 0.0, xtol=1e-15)
-    return NativeMapping(
-        lock_length=geometry(cfg).l_max,
-        air=air,
-        air_fit_stroke=top,
-        air_end=air_end,
-        air_end_stroke=end,
-        air_fit_error=error,
-        oil=coefficients["oil_comp"],
-        oil_extension_ratio=coefficients["oil_ext"] / coefficients["oil_comp"],
-        seal_force=coefficients["seal0"],
-        seal_damping=coefficients["seal0"] / d.seal_v,
-        stop_stiffness=d.stop_stiffness,
-        stroke_limit=d.stroke_limit,
-        lock_stroke=lock_stroke,
-        contact_solimp=solimp,
-        contact_stiffness=unit_stiffness * c.stiffness * penetration ** (c.exponent - 1.0),
-        contact_damping=c.damping,
-        damping_solimp=(mujoco.mjMINIMP, PENALTY_IMPEDANCE, c.depth, 0.5, 2.0),
-        contact_load=load,
-        contact_penetration=penetration,
-        contact_fit_error=contact_error,
-        friction=c.mu_dynamic * scale,
-        friction_damping=c.mu_dynamic * scale * design_contact_load(cfg) / c.v_static,
-    )
-
-
-def penalty_solref(stiffness: float, damping: float, inverse_weight: float,
-                   impedance: float = PENALTY_IMPEDANCE) -> list[float]:
-    """Direct solref (-K, -B) whose soft constraint at ``impedance`` pushes with ``stiffness``
-    (N/m) and ``damping`` (N s/m) on a body or tendon of compile-time ``inverse_weight``."""
-    scale = (1.0 - impedance) * inverse_weight
-    return [-stiffness * scale, -damping * scale]
 
 
 # --- the MuJoCo model -----------------------------------------------------------------------------
@@ -512,35 +327,6 @@ class _Records:
         return np.sum(power * self.active(), axis=(1, 2))
 
 
-def strut_force(mapping: NativeMapping, stroke, rate, limit) -> np.ndarray:
-    """The native strut's axial force (compression positive) from its stroke, stroke rate and
-    MuJoCo's limit force: the fitted air spring, the orifice, the seal's friction loss (its
-    penalty law: linear up to the breakout force) and the lock or the bottoming stop."""
-    stroke, rate, limit = (np.asarray(v, float) for v in (stroke, rate, limit))
-    seal = np.clip(mapping.seal_damping * rate, -mapping.seal_force, mapping.seal_force)
-    # the limit force pushes back into the range: shortening at the lock, lengthening at the bottom
-    stop = np.where(stroke < 0.5 * mapping.stroke_limit, -limit, limit)
-    return mapping.air_force(stroke) + mapping.oil * rate * np.abs(rate) + seal + stop
-
-
-def contact_spring_force(mapping: NativeMapping, penetration) -> np.ndarray:
-    """Normal spring force (N) of the native contact at ``penetration`` (m): MuJoCo's
-    K q (d/dmax)^2 (1 - dmax)/(1 - d), d the impedance of solimp at q."""
-    q = np.maximum(np.asarray(penetration, float), 0.0)
-    ratio = impedance_ratio(q, mapping.contact_solimp)
-    dmax = mapping.contact_solimp[1]
-    return mapping.contact_stiffness * q * ratio**2 * (1.0 - dmax) / (1.0 - ratio * dmax)
-
-
-def contact_spring_energy(mapping: NativeMapping, penetration) -> np.ndarray:
-    """Work stored in the native contact spring at ``penetration`` (the integral of its force)."""
-    q = np.maximum(np.asarray(penetration, float), 0.0)
-    grid = np.linspace(0.0, max(float(np.max(q, initial=0.0)), 1e-9), 4001)
-    force = contact_spring_force(mapping, grid)
-    work = np.concatenate([[0.0], np.cumsum(np.diff(grid) * 0.5 * (force[1:] + force[:-1]))])
-    return np.interp(q, grid, work)
-
-
 def _stop_energy(mapping: NativeMapping, stroke) -> np.ndarray:
     over = np.maximum(stroke - mapping.stroke_limit, 0.0) + np.maximum(-stroke, 0.0)
     return 0.5 * mapping.stop_stiffness * over * over
@@ -614,45 +400,22 @@ def landing_result(nvh: NativeVehicle, cfg: Config, condition: str, states: np.n
             "the vehicle is still falling; give the condition a longer duration"
         )
     n = states.shape[0]
-    t = np.arange(n) * timestep
     stroke, rate = nvh.mapping.lock_length - rec.length, -rec.rate
     strut = strut_force(nvh.mapping, stroke, rate, rec.limit)
-    accel = np.zeros((n, 3))
-    accel[:-1] = np.diff(rec.qvel[:, 0:3], axis=0) / timestep
-    accel[-1] = accel[-2]
-    accel_mag = np.linalg.norm(accel[:-1], axis=1)
     energy, energy_error = _energy_budget(nvh, rec, stroke, rate, states, timestep)
-    if energy_error > ENERGY_ERROR_LIMIT:
-        raise SimulationError(
-            f"the energy budget of condition {condition} (native model) is off by {100 * energy_error:.1f} % "
-            f"(limit {100 * ENERGY_ERROR_LIMIT:.0f} %): timestep {timestep:g} s is too coarse for these "
-            "stiffnesses and masses; try a smaller timestep"
-        )
     body = hull_distances(cfg, rec.qpos, nvh.vm.ground_normal)
     lowest = body[:, 0] - cfg.vehicle.bottom_offset * (body_axis(rec.qpos) @ nvh.vm.ground_normal)  # the carrier's
-    clearance, tilt = np.minimum(lowest, body[:, 1]), tilt_deg(rec.qpos)
-    k_a, k_c = int(np.argmax(accel_mag)), int(np.argmin(clearance))
-    k_f, k_s = int(np.argmax(strut.max(axis=1))), int(np.argmax(stroke.max(axis=1)))
-    tilt_max = float(tilt.max())
-    outcome = landing_outcome(verdict, float(clearance.min()))  # landing.simulate's verdict
-    trajectory = None
-    if record:
-        trajectory = Trajectory(
-            time=t, qpos=rec.qpos, qvel=rec.qvel, accel=accel, stroke=stroke, stroke_rate=rate,
-            strut_force=strut, contact_force=rec.contact_force_world(), pad_distance=rec.distance,
-            # the native hull has no ground contact (docs/native.md): the ground pushes on it nowhere
-            body_distance=body, body_contact_force=np.zeros((n, 2, 3)),
-            clearance=clearance, tilt_deg=tilt, ground_normal=nvh.vm.ground_normal, hard_points=rec.hard_points,
-        )
-    return LandingResult(
-        condition=condition, a_max=float(accel_mag[k_a]), t_a_max=float(t[k_a]),
-        f_max=float(strut[k_f].max()), t_f_max=float(t[k_f]), s_max=float(stroke[k_s].max()),
-        t_s_max=float(t[k_s]), c_min=float(clearance[k_c]), t_c_min=float(t[k_c]), tilt_max_deg=tilt_max,
-        stable=outcome == "settled", outcome=outcome,
-        energy_error=float(energy_error), **leg_responses(stroke, strut),
-        wall_time=wall_time, sim_time=round((n - 1) * timestep, 12), energy=energy, trajectory=trajectory,
-        notes=_validity_notes(nvh.mapping, stroke, rec),
+    trajectory = Trajectory(
+        time=np.arange(n) * timestep, qpos=rec.qpos, qvel=rec.qvel, accel=cg_acceleration(rec.qvel, timestep), stroke=stroke, stroke_rate=rate,
+        strut_force=strut, contact_force=rec.contact_force_world() if record else None, pad_distance=rec.distance,
+        # the native hull has no ground contact (docs/native.md): the ground pushes on it nowhere
+        body_distance=body, body_contact_force=np.zeros((n, 2, 3)),
+        clearance=np.minimum(lowest, body[:, 1]), tilt_deg=tilt_deg(rec.qpos), ground_normal=nvh.vm.ground_normal,
+        hard_points=rec.hard_points,
     )
+    return build_result(condition, trajectory, verdict, float(energy_error), energy, timestep=timestep,
+                        wall_time=wall_time, record=record, notes=_validity_notes(nvh.mapping, stroke, rec),
+                        model=" (native model)")
 
 
 @dataclass
@@ -662,7 +425,7 @@ class _Flight:
     nvh: NativeVehicle
     cfg: Config
     condition: str
-    judge: _Judge
+    judge: Judge
     states: list = field(default_factory=list)
     sensors: list = field(default_factory=list)
     verdict: str | None = None
@@ -726,11 +489,11 @@ def simulate_native(cfg: Config, condition: str, *, timestep: float = TIMESTEP, 
     """One landing of ``cfg`` in the named condition, in stock MuJoCo (no callbacks): the same
     LandingResult as landing.simulate (its arguments, its verdict and extension), from the native
     model (docs/native.md)."""
-    cond, _, steps = _run_length(cfg, condition, timestep, duration)
+    cond, _, steps = run_length(cfg, condition, timestep, duration)
     _checked(cfg, condition)
     nvh = build_native(cfg, cond, timestep)
     start = _state_vector(nvh.model, touchdown(nvh, cfg, cond, condition))
-    flight = _Flight(nvh, cfg, condition, _Judge(nvh.vm, cfg, GroundFrame(nvh.vm), timestep))
+    flight = _Flight(nvh, cfg, condition, Judge(nvh.vm, cfg, GroundFrame(nvh.vm), timestep))
     limit = run_limit(steps, timestep, extend)
     wall_start = time.perf_counter()
     _fly([flight], start[None, :], steps, limit, timestep, threads=1)
@@ -782,10 +545,10 @@ def _prepared(cfg: Config, design: dict, condition: str, timestep: float) -> tup
     """The flight of ``design`` in ``condition``, its start state and its steps; or an RlvError
     saying why it cannot land."""
     case = apply_design(cfg, design) if design else cfg
-    cond, _, steps = _run_length(case, condition, timestep, None)
+    cond, _, steps = run_length(case, condition, timestep, None)
     _checked(case, condition)
     nvh = build_native(case, cond, timestep)
-    flight = _Flight(nvh, case, condition, _Judge(nvh.vm, case, GroundFrame(nvh.vm), timestep))
+    flight = _Flight(nvh, case, condition, Judge(nvh.vm, case, GroundFrame(nvh.vm), timestep))
     return flight, _state_vector(nvh.model, touchdown(nvh, case, cond, condition)), steps
 
 
@@ -836,40 +599,3 @@ def _roll_batch(items: list, steps: int, timestep: float, threads: int) -> list[
         rows.append({"design": index, "status": "ok", "error": None, "notes": list(result.notes),
                      **result.to_dict()})
     return rows
-
-
-# --- both paths side by side ------------------------------------------------------------------------
-
-COMPARED = ("a_max", "f_max", "s_max", "c_min", "tilt_max_deg")
-
-
-@dataclass(frozen=True)
-class Comparison:
-    """One condition landed by the callback path (the paper's laws) and by the native model."""
-
-    condition: str
-    callbacks: LandingResult
-    native: LandingResult
-    mapping: NativeMapping
-
-    def differences(self) -> dict[str, float | None]:
-        """Relative difference native / callbacks - 1 of each response (None where it is 0)."""
-        out: dict[str, float | None] = {}
-        for key in COMPARED:
-            reference = getattr(self.callbacks, key)
-            out[key] = getattr(self.native, key) / reference - 1.0 if reference else None
-        return out
-
-    def to_dict(self) -> dict:
-        return {"condition": self.condition, "callbacks": self.callbacks.to_dict(),
-                "native": self.native.to_dict(), "difference": self.differences(),
-                "native_notes": list(self.native.notes), "mapping": self.mapping.to_dict()}
-
-
-def compare_paths(cfg: Config, condition: str, *, timestep: float = TIMESTEP, record: bool = True) -> Comparison:
-    """Land ``condition`` with both physics models (whatever ``cfg``'s [physics] model says)."""
-    callbacks = simulate(with_overrides(cfg, {"physics.model": "callbacks"}), condition, timestep=timestep, record=record)
-    native_cfg = with_overrides(cfg, {"physics.model": "native"})
-    native = simulate(native_cfg, condition, timestep=timestep, record=record)
-    return Comparison(condition=condition, callbacks=callbacks, native=native,
-                      mapping=native_mapping(native_cfg, native_cfg.condition(condition)))

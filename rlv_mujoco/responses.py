@@ -9,12 +9,16 @@ it. Everything that lists responses reads them from here: the landing's ``to_dic
 condition sweep's records and ranking, the DOE columns, the surrogates, the requirement checks
 of the optimisation, the tables of the CLI and the report, and a recording's summary.
 
-A new response needs its value computed by the landing (a field of
-:class:`rlv_mujoco.landing.LandingResult`, or a ``read`` function deriving it from one) and an
-entry in :data:`LANDING_RESPONSES`; nothing else. :data:`KINEMATIC_RESPONSES` are the geometry's
-checked quantities (the kinematics discipline), in the same form.
+A new response is one entry in :data:`LANDING_RESPONSES` with its ``compute`` function: it gets
+the run's recorded arrays (a :class:`rlv_mujoco.landing_result.RecordedLanding`: ``trajectory``,
+``outcome``, ``energy_error``) and returns the value (``(value, time)`` when the entry names a
+``time``; per leg, ``compute_legs`` returns the list). Both physics paths hand their arrays to
+:func:`rlv_mujoco.landing_result.build_result`, which calls each entry's function once; the
+LandingResult (``extra`` for a response without a field), its ``to_dict`` (the JSON) and the DOE
+columns follow from the registry as it is when they are made. :data:`KINEMATIC_RESPONSES` are the
+geometry's checked quantities (the kinematics discipline), in the same form.
 
-Pure: imports nothing above the config.
+Pure: numpy and the force laws; nothing of MuJoCo or above the landing's result.
 """
 
 from __future__ import annotations
@@ -22,6 +26,10 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
+
+from .forces import shock_absorber_efficiency
 
 __all__ = [
     "Response", "LANDING_RESPONSES", "KINEMATIC_RESPONSES", "response", "response_keys",
@@ -51,6 +59,9 @@ class Response:
         ``digits`` decimals.
     read : how the value is read from a landing result (default: the attribute or key ``name``).
     text : the value is a word, not a number (``outcome``).
+    compute : a landing response's value from its recorded arrays (a RecordedLanding), ``(value,
+        time)`` with a ``time``; None for the kinematics' (the geometry computes those).
+    compute_legs : with ``per_leg``, the list of the per-leg values from the same arrays.
     """
 
     name: str
@@ -67,6 +78,8 @@ class Response:
     digits: int = 3
     read: Callable[[Any], Any] | None = None
     text: bool = False
+    compute: Callable[[Any], Any] | None = None
+    compute_legs: Callable[[Any], list] | None = None
 
     def __post_init__(self):
         if self.sense is not None and self.sense not in SENSES:
@@ -75,6 +88,8 @@ class Response:
             raise ValueError(f"response {self.name}: a 'max'/'min' sense needs a requirement, and only it")
         if self.worse not in (None, "higher", "lower"):
             raise ValueError(f"response {self.name}: worse must be 'higher', 'lower' or None")
+        if self.per_leg and self.compute is not None and self.compute_legs is None:
+            raise ValueError(f"response {self.name}: a per-leg response needs compute_legs")
 
     def value(self, landing: Any) -> Any:
         """The response of a landing (a LandingResult or its dict)."""
@@ -115,24 +130,73 @@ class Response:
         return f"{self.name} ({self.display_unit})" if self.display_unit else self.name
 
 
+# --- how each landing response is computed from the recorded arrays (landing_result.build_result) ---
+# ``run`` is a RecordedLanding: run.trajectory (time, accel, stroke, strut_force, clearance, tilt_deg...),
+# run.outcome, run.energy_error. The peak acceleration leaves out the last row (its accel repeats the
+# one before: no step follows the final state).
+
+
+def _peak_acceleration(run) -> tuple[float, float]:
+    magnitude = np.linalg.norm(run.trajectory.accel[:-1], axis=1)
+    k = int(np.argmax(magnitude))
+    return float(magnitude[k]), float(run.trajectory.time[k])
+
+
+def _peak_over_legs(values: np.ndarray, time: np.ndarray) -> tuple[float, float]:
+    """The largest of (n, legs) values and the time of the first row that holds it."""
+    k = np.unravel_index(int(np.argmax(values)), values.shape)[0]
+    return float(values[k].max()), float(time[k])
+
+
+def _per_leg_peak(values: np.ndarray) -> list[float]:
+    return [float(values[:, i].max()) for i in range(values.shape[1])]
+
+
+def _efficiency(run, leg: int) -> float | None:
+    tr = run.trajectory
+    return shock_absorber_efficiency(tr.stroke[:, leg], tr.strut_force[:, leg])
+
+
+def _least_clearance(run) -> tuple[float, float]:
+    k = int(np.argmin(run.trajectory.clearance))
+    return float(run.trajectory.clearance[k]), float(run.trajectory.time[k])
+
+
+def _strut_leg(run) -> int:
+    """The leg that carries f_max."""
+    return int(np.argmax(run.trajectory.strut_force.max(axis=0)))
+
+
 #: Every response of a landing, in the order of ``rlv simulate --json`` and of the DOE columns.
 LANDING_RESPONSES: tuple[Response, ...] = (
     Response("a_max", "m/s^2", "peak body acceleration", time="t_a_max", requirement="accel_max",
-             sense="max", surrogate=True, worse="higher", display_unit="m/s²", digits=2),
+             sense="max", surrogate=True, worse="higher", display_unit="m/s²", digits=2,
+             compute=_peak_acceleration),
     Response("f_max", "N", "peak strut force", time="t_f_max", per_leg=True, surrogate=True,
-             worse="higher", scale=1e-3, display_unit="kN", digits=2),
+             worse="higher", scale=1e-3, display_unit="kN", digits=2,
+             compute=lambda run: _peak_over_legs(run.trajectory.strut_force, run.trajectory.time),
+             compute_legs=lambda run: _per_leg_peak(run.trajectory.strut_force)),
     Response("s_max", "m", "peak stroke", time="t_s_max", requirement="stroke_max", sense="max",
-             per_leg=True, surrogate=True, worse="higher", scale=1e3, display_unit="mm", digits=1),
+             per_leg=True, surrogate=True, worse="higher", scale=1e3, display_unit="mm", digits=1,
+             compute=lambda run: _peak_over_legs(run.trajectory.stroke, run.trajectory.time),
+             compute_legs=lambda run: _per_leg_peak(run.trajectory.stroke)),
     Response("c_min", "m", "minimum clearance", time="t_c_min", requirement="clearance_min",
-             sense="min", surrogate=True, worse="lower", display_unit="m", digits=4),
+             sense="min", surrogate=True, worse="lower", display_unit="m", digits=4,
+             compute=_least_clearance),
     Response("tilt_max_deg", "deg", "peak tilt", requirement="tipping_limit_deg", sense="max",
-             worse="higher", display_unit="deg", digits=3),
-    Response("stable", "", "stable (no tip-over)", sense="true"),
-    Response("outcome", "", "verdict", text=True),  # settled, tipped or unsettled
-    Response("energy_error", "", "energy budget error", scale=100.0, display_unit="%", digits=3),
+             worse="higher", display_unit="deg", digits=3,
+             compute=lambda run: float(run.trajectory.tilt_deg.max())),
+    Response("stable", "", "stable (no tip-over)", sense="true",
+             compute=lambda run: run.outcome == "settled"),
+    Response("outcome", "", "verdict", text=True,  # settled, tipped or unsettled
+             compute=lambda run: run.outcome),
+    Response("energy_error", "", "energy budget error", scale=100.0, display_unit="%", digits=3,
+             compute=lambda run: run.energy_error),  # each path's own budget
     # the integral of F dS to the peak stroke over F_max S_max (forces.shock_absorber_efficiency);
     # the top value is the leg's that carries f_max, None for a strut that never strokes
-    Response("eta", "", "shock absorber efficiency", per_leg=True, digits=3),
+    Response("eta", "", "shock absorber efficiency", per_leg=True, digits=3,
+             compute=lambda run: _efficiency(run, _strut_leg(run)),
+             compute_legs=lambda run: [_efficiency(run, i) for i in range(run.trajectory.stroke.shape[1])]),
 )
 
 #: The checked quantities of the kinematics discipline (rlv_mujoco.geometry).
@@ -144,15 +208,13 @@ KINEMATIC_RESPONSES: tuple[Response, ...] = (
              digits=4),
 )
 
-_BY_NAME = {r.name: r for r in LANDING_RESPONSES + KINEMATIC_RESPONSES}
-
-
 def response(name: str) -> Response:
     """The registry entry of ``name`` (``a_max``, or ``cond1.a_max``: the condition is dropped)."""
     key = name.rsplit(".", 1)[-1]
-    if key not in _BY_NAME:
-        raise KeyError(f"{name!r} is not a registered response (known: {', '.join(_BY_NAME)})")
-    return _BY_NAME[key]
+    by_name = {r.name: r for r in LANDING_RESPONSES + KINEMATIC_RESPONSES}  # the registry as it is now
+    if key not in by_name:
+        raise KeyError(f"{name!r} is not a registered response (known: {', '.join(by_name)})")
+    return by_name[key]
 
 
 def response_keys() -> tuple[str, ...]:

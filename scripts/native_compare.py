@@ -20,7 +20,7 @@ import numpy as np
 
 from rlv_mujoco.config import apply_design, load_config
 from rlv_mujoco.errors import RlvError
-from rlv_mujoco.native_model import COMPARED, compare_paths
+from rlv_mujoco.landing import COMPARED, compare_paths
 
 ROOT = Path(__file__).resolve().parents[1]
 CONDITIONS = ("cond1", "cond2")

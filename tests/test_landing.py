@@ -246,14 +246,14 @@ NATIVE_CASES = {  # case: (overrides, condition, duration)
 
 
 @pytest.mark.parametrize("case", list(NATIVE_CASES))
-def test_native_laws_match_the_python_laws(reference_cfg, case):
+def test_compiled_laws_match_the_python_laws(reference_cfg, case):
     """native/laws.c runs the same laws as the Python callbacks (pads and hull on a plane or a
     height field, the stick state, any leg count): the same trajectory, bit for bit on this
     machine (allowing for last-bit libm differences elsewhere)."""
     overrides, condition, duration = NATIVE_CASES[case]
     cfg = with_overrides(reference_cfg, overrides) if overrides else reference_cfg
-    python = simulate(cfg, condition, duration=duration, native=False, extend=False)
-    native = simulate(cfg, condition, duration=duration, native=True, extend=False)
+    python = simulate(cfg, condition, duration=duration, compiled=False, extend=False)
+    native = simulate(cfg, condition, duration=duration, compiled=True, extend=False)
     if case == "hull":
         assert np.any(native.trajectory.body_distance < 0.0)
     a, b = python.trajectory.as_arrays(), native.trajectory.as_arrays()

@@ -20,7 +20,7 @@ from rlv_mujoco import native_model as nm
 from rlv_mujoco.cli import app
 from rlv_mujoco.config import apply_design, with_overrides
 from rlv_mujoco.errors import ConfigError
-from rlv_mujoco.landing import simulate
+from rlv_mujoco.landing import compare_paths, simulate
 
 runner = CliRunner()
 
@@ -261,7 +261,7 @@ def test_bad_physics_model_on_the_command_line(reference_path):
 
 @pytest.fixture(scope="module")
 def compared(reference_cfg):
-    return {name: nm.compare_paths(reference_cfg, name, record=False) for name in ("cond1", "cond2")}
+    return {name: compare_paths(reference_cfg, name, record=False) for name in ("cond1", "cond2")}
 
 
 def test_native_cond1_within_one_percent_of_the_callbacks(compared):

@@ -150,14 +150,14 @@ def test_scalar_pin_law_matches_vectorised(pinned, stroke, rate):
 ODD_AREA = 7.2192e-5
 
 
-@pytest.mark.parametrize("native", [True, False], ids=["native", "python"])
-def test_constant_pin_is_the_fixed_orifice_bit_for_bit(reference_cfg, native):
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_constant_pin_is_the_fixed_orifice_bit_for_bit(reference_cfg, compiled):
     assert (0.7 * ODD_AREA) ** 2 != (0.7 * ODD_AREA) * (0.7 * ODD_AREA)
     fixed_cfg = with_overrides(reference_cfg, {"damper.orifice_comp": ODD_AREA})
     pinned_cfg = with_overrides(fixed_cfg, {"damper.orifice_profile": [[0.0, ODD_AREA], [0.07, ODD_AREA],
                                                                         [0.2, ODD_AREA]]})
-    fixed = simulate(fixed_cfg, "cond2", duration=0.4, native=native)
-    pinned = simulate(pinned_cfg, "cond2", duration=0.4, native=native)
+    fixed = simulate(fixed_cfg, "cond2", duration=0.4, compiled=compiled)
+    pinned = simulate(pinned_cfg, "cond2", duration=0.4, compiled=compiled)
     a, b = fixed.trajectory.as_arrays(), pinned.trajectory.as_arrays()
     for name in a:
         assert np.array_equal(a[name], b[name]), name
@@ -168,8 +168,8 @@ def test_constant_pin_is_the_fixed_orifice_bit_for_bit(reference_cfg, native):
 
 
 def test_pin_landing_native_matches_python(pinned):
-    python = simulate(pinned, "cond2", duration=0.3, native=False)
-    native = simulate(pinned, "cond2", duration=0.3, native=True)
+    python = simulate(pinned, "cond2", duration=0.3, compiled=False)
+    native = simulate(pinned, "cond2", duration=0.3, compiled=True)
     a, b = python.trajectory.as_arrays(), native.trajectory.as_arrays()
     for name in a:
         np.testing.assert_allclose(b[name], a[name], rtol=1e-9, atol=1e-9, err_msg=name)

@@ -170,10 +170,10 @@ def tilted_landing(cfg):
     return tilted, simulate(tilted, "cond2", duration=0.15, extend=False)
 
 
-@pytest.mark.parametrize("native", [True, False])
-def test_recorded_hard_points_match_kinematics_worked_by_hand(tilted_landing, native):
+@pytest.mark.parametrize("compiled", [True, False])
+def test_recorded_hard_points_match_kinematics_worked_by_hand(tilted_landing, compiled):
     cfg, _ = tilted_landing
-    traj = simulate(cfg, "cond2", duration=0.15, native=native, extend=False).trajectory
+    traj = simulate(cfg, "cond2", duration=0.15, compiled=compiled, extend=False).trajectory
     hinges = traj.qpos[:, 7:11]
     assert np.ptp(hinges, axis=0).max() > 0.01  # the hinges do move (rad)
     tilt = Rotation.from_quat(traj.qpos[:, 3:7], scalar_first=True).magnitude()

@@ -10,12 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from rlv_mujoco import landing
+from rlv_mujoco import landing, landing_result
 from rlv_mujoco.config import apply_design, with_overrides
 from rlv_mujoco.doe.evaluate import evaluate_sample
 from rlv_mujoco.errors import ConfigError, SimulationError
 from rlv_mujoco.geometry import geometry
 from rlv_mujoco.landing import simulate
+from rlv_mujoco.touchdown import _tilt_quat
 
 # Drifting at 4 m/s between legs 0 and 1 down an 8 deg slope: 20 deg of tilt at 1 s, and still
 # turning over the two downhill pads.
@@ -65,8 +66,8 @@ def test_extended_native_records_keep_every_row(reference_cfg):
     import mujoco
 
     cfg = _with_condition(reference_cfg, "tip", 1.0, **SLOW_TIP)
-    native = simulate(cfg, "tip", native=True)
-    python = simulate(cfg, "tip", native=False)
+    native = simulate(cfg, "tip", compiled=True)
+    python = simulate(cfg, "tip", compiled=False)
     assert native.sim_time == python.sim_time == pytest.approx(4.0)
     a, b = python.trajectory.as_arrays(), native.trajectory.as_arrays()
     assert len(b["qpos"]) == round(4.0 / 2e-4) + 1
@@ -85,7 +86,7 @@ def test_a_landing_that_neither_settles_nor_tips_is_unsettled_and_not_stable(ref
 
 def test_a_landing_still_undecided_at_the_cap_is_unsettled(reference_cfg, monkeypatch):
     # The slow tip goes over at 3.96 s: capped at 2 s it is neither settled nor tipped.
-    monkeypatch.setattr(landing, "EXTENSION_LIMIT", 2.0)
+    monkeypatch.setattr(landing_result, "EXTENSION_LIMIT", 2.0)  # run_limit reads it there
     cfg = _with_condition(reference_cfg, "tip", 1.0, **SLOW_TIP)
     result = simulate(cfg, "tip", record=False)
     assert (result.outcome, result.stable) == ("unsettled", False)
@@ -148,7 +149,7 @@ def test_tilt_is_measured_from_the_vertical_by_hand():
     # tilt was measured from the first state's axis and said 29); on its side, 90.
     qpos = np.zeros((3, 7))
     for row, pitch in zip(qpos, (30.0, 1.0, 90.0)):
-        row[3:7] = landing._tilt_quat(pitch, 0.0)
+        row[3:7] = _tilt_quat(pitch, 0.0)
     np.testing.assert_allclose(landing.body_axis(qpos)[0], [0.5, 0.0, math.sqrt(3) / 2], atol=1e-12)
     np.testing.assert_allclose(landing.tilt_deg(qpos), [30.0, 1.0, 90.0], rtol=1e-9)
     np.testing.assert_allclose(landing.tilt_deg(qpos, landing.body_axis(qpos[:1])[0]), [0.0, 29.0, 60.0],
