@@ -26,9 +26,22 @@ GEOMETRY_COLUMNS = (
     "alpha_deg", "l_max", "l_min", "l_stow", "sleeve_length", "retracted_length", "margin",
     "geometry_valid", "geometry_reason",
 )
-# the responses of the registry (rlv_mujoco.responses), their per-leg values, the run's times
-LANDING_COLUMNS = response_keys() + per_leg_keys() + ("sim_time", "cpu_time")
-RESPONSE_COLUMNS = GEOMETRY_COLUMNS + LANDING_COLUMNS
+
+
+def landing_columns() -> tuple[str, ...]:
+    """The responses of the registry as it is now (rlv_mujoco.responses), their per-leg values,
+    the run's times: the landing's columns of a new store."""
+    return response_keys() + per_leg_keys() + ("sim_time", "cpu_time")
+
+
+def response_columns() -> tuple[str, ...]:
+    """Every result column of a new store, geometry then landing."""
+    return GEOMETRY_COLUMNS + landing_columns()
+
+
+# the registry's columns as imported (a new store reads the functions above)
+LANDING_COLUMNS = landing_columns()
+RESPONSE_COLUMNS = response_columns()
 ROW_COLUMNS = ("condition", "status", "error", "wall_time")
 
 

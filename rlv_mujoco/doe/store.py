@@ -47,8 +47,8 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import RlvError
-from ..responses import LANDING_RESPONSES
-from .evaluate import GEOMETRY_COLUMNS, LANDING_COLUMNS, RESPONSE_COLUMNS
+from .. import responses
+from .evaluate import GEOMETRY_COLUMNS, landing_columns, response_columns as doe_response_columns
 
 DATABASE_NAME = "doe.sqlite"
 CSV_NAME = "doe.csv"
@@ -65,12 +65,16 @@ RESUME_KEYS = {
 }
 DIGEST_COLUMN = "row_digest"
 _FIXED_COLUMNS = ("sample", "condition", "status", "error", "wall_time", DIGEST_COLUMN)
-# Result columns that hold numbers (or NULL), besides the design variables; responses that are
-# words (outcome) do not.
-_WORDS = frozenset(r.name for r in LANDING_RESPONSES if r.text)
-_NUMERIC_COLUMNS = frozenset(("sample", "wall_time")
-                             + tuple(c for c in LANDING_COLUMNS if c not in _WORDS)
-                             + tuple(c for c in GEOMETRY_COLUMNS if c != "geometry_reason"))
+
+
+def _numeric_columns() -> frozenset[str]:
+    """Result columns that hold numbers (or NULL), besides the design variables; responses of the
+    registry that are words (outcome) do not."""
+    words = {r.name for r in responses.LANDING_RESPONSES if r.text}
+    return frozenset(("sample", "wall_time") + tuple(c for c in landing_columns() if c not in words)
+                     + tuple(c for c in GEOMETRY_COLUMNS if c != "geometry_reason"))
+
+
 # Meta values the store itself reads, and their JSON types.
 _META_TYPES = {"names": list, "conditions": list, "n_samples": int, "seed": int, "bounds": list}
 
@@ -176,10 +180,12 @@ class SampleStore:
         meta: Mapping[str, Any],
         names: Sequence[str],
         points: np.ndarray,
-        response_columns: Sequence[str] = RESPONSE_COLUMNS,
+        response_columns: Sequence[str] | None = None,
     ) -> None:
-        """Write the settings and the plan of a new run, all in one transaction."""
+        """Write the settings and the plan of a new run, all in one transaction (``response_columns``:
+        by default every column of the response registry as it is now)."""
         names = list(names)
+        response_columns = doe_response_columns() if response_columns is None else response_columns
         points = np.asarray(points, dtype=float)
         if points.ndim != 2 or points.shape[1] != len(names):
             raise RlvError(f"plan: expected (n, {len(names)}) points, got shape {points.shape}")
@@ -346,7 +352,7 @@ class SampleStore:
             )
             names = [d[0] for d in cursor.description]
             rows = [dict(zip(names, row)) for row in cursor.fetchall()]
-        numeric = _NUMERIC_COLUMNS.union(self.meta().get("names", ())).intersection(names)
+        numeric = _numeric_columns().union(self.meta().get("names", ())).intersection(names)
         for row in rows:
             for column in numeric:
                 if isinstance(row[column], (str, bytes)):
