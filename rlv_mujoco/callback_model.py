@@ -141,7 +141,7 @@ def _energy_budget(cfg: Config, model, data, stepper, rec, stroke, stroke_rate, 
 
 
 def _check_legs(cfg: Config) -> None:
-    if not 3 <= cfg.vehicle.legs <= MAX_LEGS:  # config.py refuses these: reaching here is a bug
+    if not 3 <= cfg.vehicle.legs <= MAX_LEGS:  # the config refuses these: reaching here is a bug
         raise ValueError(f"the landing takes 3 to {MAX_LEGS} legs, got {cfg.vehicle.legs}")
 
 
