@@ -24,17 +24,21 @@ __all__ = ["load_config", "geometry", "simulate"]
 __version__ = "0.1.0"
 
 
-def _simulate(cfg, condition, **options):
-    from .config import as_config
-    from .landing import simulate
+_landing_simulate = None  # rlv_mujoco.landing.simulate, once asked for
 
-    return simulate(as_config(cfg), condition, **options)
+
+def _simulate(cfg, condition, **options):
+    return _landing_simulate(cfg, condition, **options)  # it loads a config's path itself
 
 
 def _api(name: str):
+    global _landing_simulate
     if name == "simulate":
+        # The one import inside a function here: MuJoCo and scipy load when the API is first
+        # asked for, not with every submodule of the package (see the docstring).
         from .landing import simulate
 
+        _landing_simulate = simulate
         functools.update_wrapper(_simulate, simulate)
         _simulate.__module__ = __name__  # pickled by name, as rlv_mujoco.simulate
         _simulate.__doc__ = (simulate.__doc__ or "") + "\n    ``cfg`` may also be the path of a TOML config (loaded).\n"

@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import json
+import numbers
 import os
 import tempfile
 from pathlib import Path
@@ -210,8 +211,6 @@ def read_json(path, what: str, keys: tuple[str, ...] = ()) -> Any:
 def whole_number(where: str, value: Any, low: int | None = None, high: int | None = None) -> int:
     """``value`` as an int if it is a whole number within [low, high] (either may be None);
     else a one-line ConfigError naming ``where`` (``seed``, ``--samples``...)."""
-    import numbers
-
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ConfigError(f"{where}: expected a whole number, got {value!r}")
     value = int(value)

@@ -29,6 +29,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
+from multiprocessing import resource_tracker
 from typing import Any, Callable, Iterator, Sequence
 
 from .errors import ConfigError, RlvError
@@ -68,8 +69,6 @@ def _tracker_alive() -> bool:
     Without it the run would go on, but the tracker multiprocessing then starts again would be
     told to forget semaphores it never saw: five KeyError tracebacks, after a run that seemed
     fine. (Its pipe is probed as multiprocessing itself does, Python 3.8 to 3.13.)"""
-    from multiprocessing import resource_tracker
-
     tracker = getattr(resource_tracker, "_resource_tracker", None)
     probe = getattr(tracker, "_check_alive", None)
     if probe is None or getattr(tracker, "_fd", None) is None:
@@ -81,8 +80,6 @@ def _forget_tracker() -> None:
     """The tracker is gone: from now on this process tells no tracker about its semaphores
     (their finalizers still unlink them), rather than start a new one that would print a
     KeyError traceback for each semaphore made before."""
-    from multiprocessing import resource_tracker
-
     def untracked(name, rtype):
         return None
 

@@ -94,19 +94,26 @@ def condition_ground_normal(cond: Condition | None) -> np.ndarray:
 
 
 def build_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP) -> mujoco.MjSpec:
-    veh, leg = cfg.vehicle, cfg.leg
     spec = mujoco.MjSpec()
     spec.modelname = "rlv_landing"
     spec.compiler.degree = False
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
-    spec.option.gravity = [0.0, 0.0, -veh.gravity]
-    # No MuJoCo contacts or constraints: the ground law is applied by landing.py.
+    spec.option.gravity = [0.0, 0.0, -cfg.vehicle.gravity]
+    # No MuJoCo contacts or constraints: the ground law is applied by the callback path.
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
     # A diverging run must stop with an error, not be reset silently to the initial pose.
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    _add_ground(spec, cfg, cond)
+    spec.worldbody.add_light(pos=[0, 0, 20], dir=[0, 0, -1])
+    body = _add_vehicle_body(spec, cfg)
+    for i in range(cfg.vehicle.legs):
+        _add_leg(spec, body, cfg, i)
+    return spec
 
+
+def _add_ground(spec: mujoco.MjSpec, cfg: Config, cond: Condition | None) -> None:
     normal = condition_ground_normal(cond)
     if cfg.ground.kind == "hfield":
         # Rough ground (terrain.py): the height map, tilted with the slope like the plane.
@@ -122,8 +129,10 @@ def build_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIM
             contype=0,
             conaffinity=0,
         )
-    spec.worldbody.add_light(pos=[0, 0, 20], dir=[0, 0, -1])
 
+
+def _add_vehicle_body(spec: mujoco.MjSpec, cfg: Config) -> mujoco.MjsBody:
+    veh = cfg.vehicle
     body = spec.worldbody.add_body(name="vehicle", pos=[0.0, 0.0, veh.cg_height + 2.0])
     body.add_freejoint(name="free")
     body.mass = veh.mass
@@ -133,7 +142,7 @@ def build_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIM
     body.inertia = [veh.inertia[0], veh.inertia[2], veh.inertia[1]]
     body.explicitinertial = True
     # The body cylinder from the bottom plane up to twice the CG height; MuJoCo does not collide
-    # it: landing.py applies the ground law at its rims (docs/ground_contact.md).
+    # it: the callback path applies the ground law at its rims (docs/ground_contact.md).
     body.add_geom(
         name="hull",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
@@ -144,53 +153,57 @@ def build_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIM
         conaffinity=0,
     )
     body.add_site(name="cg", pos=[0.0, 0.0, 0.0], size=[0.05, 0.05, 0.05])
+    return body
 
-    for i in range(veh.legs):
-        a = paper_to_body(leg.a, i, cfg)
-        b = paper_to_body(leg.b, i, cfg)
-        c = paper_to_body(leg.c, i, cfg)
-        _, _, tangential = leg_frame(i, veh.legs)
-        body.add_site(name=f"A{i}", pos=a.tolist(), size=[0.04, 0.04, 0.04])
-        body.add_site(name=f"B{i}", pos=b.tolist(), size=[0.04, 0.04, 0.04])
-        shell = body.add_body(name=f"shell{i}", pos=b.tolist())
-        shell.add_joint(
-            name=f"hinge{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=tangential.tolist(), pos=[0, 0, 0]
-        )
-        offset = c - b
-        shell.mass = leg.lower_mass
-        shell.ipos = offset.tolist()
-        shell.inertia = [leg.lower_inertia] * 3
-        shell.explicitinertial = True
-        shell.add_site(name=f"C{i}", pos=offset.tolist(), size=[0.04, 0.04, 0.04])
-        shell.add_geom(
-            name=f"shellgeom{i}",
-            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-            fromto=[0.0, 0.0, 0.0, *offset.tolist()],
-            size=[0.06, 0.0, 0.0],
-            rgba=[0.3, 0.35, 0.45, 1.0],
-            contype=0,
-            conaffinity=0,
-        )
-        shell.add_geom(
-            name=f"pad{i}",
-            type=mujoco.mjtGeom.mjGEOM_SPHERE,
-            size=[leg.pad_radius, 0.0, 0.0],
-            pos=offset.tolist(),
-            rgba=[0.8, 0.5, 0.2, 1.0],
-            contype=0,
-            conaffinity=0,
-        )
-        tendon = spec.add_tendon(name=f"pillar{i}", width=0.05, rgba=[0.9, 0.2, 0.2, 1.0])
-        tendon.wrap_site(f"A{i}")
-        tendon.wrap_site(f"C{i}")
-        act = spec.add_actuator(name=f"damper{i}", target=f"pillar{i}", trntype=mujoco.mjtTrn.mjTRN_TENDON)
-        # force = gain * ctrl + bias: the gain is fixed at zero and the bias is the damper law,
-        # supplied by the act_bias callback that landing.py installs for the run.
-        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
-        act.gainprm = [0.0] + [0.0] * 9
-        act.biastype = mujoco.mjtBias.mjBIAS_USER
-        act.ctrllimited = 0
-    return spec
+
+def _add_leg(spec: mujoco.MjSpec, body: mujoco.MjsBody, cfg: Config, i: int) -> None:
+    """Leg i: its sites A and B on the body, the shell hinged at B carrying C, the pad and the
+    lower mass, the pillar tendon A -> C and its damper actuator."""
+    leg = cfg.leg
+    a = paper_to_body(leg.a, i, cfg)
+    b = paper_to_body(leg.b, i, cfg)
+    c = paper_to_body(leg.c, i, cfg)
+    _, _, tangential = leg_frame(i, cfg.vehicle.legs)
+    body.add_site(name=f"A{i}", pos=a.tolist(), size=[0.04, 0.04, 0.04])
+    body.add_site(name=f"B{i}", pos=b.tolist(), size=[0.04, 0.04, 0.04])
+    shell = body.add_body(name=f"shell{i}", pos=b.tolist())
+    shell.add_joint(
+        name=f"hinge{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=tangential.tolist(), pos=[0, 0, 0]
+    )
+    offset = c - b
+    shell.mass = leg.lower_mass
+    shell.ipos = offset.tolist()
+    shell.inertia = [leg.lower_inertia] * 3
+    shell.explicitinertial = True
+    shell.add_site(name=f"C{i}", pos=offset.tolist(), size=[0.04, 0.04, 0.04])
+    shell.add_geom(
+        name=f"shellgeom{i}",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0.0, 0.0, 0.0, *offset.tolist()],
+        size=[0.06, 0.0, 0.0],
+        rgba=[0.3, 0.35, 0.45, 1.0],
+        contype=0,
+        conaffinity=0,
+    )
+    shell.add_geom(
+        name=f"pad{i}",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[leg.pad_radius, 0.0, 0.0],
+        pos=offset.tolist(),
+        rgba=[0.8, 0.5, 0.2, 1.0],
+        contype=0,
+        conaffinity=0,
+    )
+    tendon = spec.add_tendon(name=f"pillar{i}", width=0.05, rgba=[0.9, 0.2, 0.2, 1.0])
+    tendon.wrap_site(f"A{i}")
+    tendon.wrap_site(f"C{i}")
+    act = spec.add_actuator(name=f"damper{i}", target=f"pillar{i}", trntype=mujoco.mjtTrn.mjTRN_TENDON)
+    # force = gain * ctrl + bias: the gain is fixed at zero and the bias is the damper law,
+    # supplied by the act_bias callback that the callback path installs for the run.
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.gainprm = [0.0] + [0.0] * 9
+    act.biastype = mujoco.mjtBias.mjBIAS_USER
+    act.ctrllimited = 0
 
 
 def build(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP) -> VehicleModel:

@@ -13,8 +13,9 @@ from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from ..config import Config, check_design_bounds
+from ..config import Config, apply_design, check_design_bounds
 from ..errors import ConfigError, RlvError, whole_number
+from ..native_mapping import native_mapping
 from .evaluate import RESPONSE_COLUMNS, evaluate_sample, flatten_response
 from .plan import (
     MAX_SAMPLES, DesignPlan, LhsResult, check_plan_size, make_plan, maximin_lhs, min_distance, phi_p,
@@ -134,23 +135,21 @@ def run_doe(
                                           done=finished, total=samples)
 
         csv_path = store.to_csv()
-        return {
-            "out_dir": str(store.out_dir),
-            "database": str(store.path),
-            "csv": str(csv_path),
-            "samples": samples,
-            "conditions": conditions,
-            "design_variables": expected["names"],
-            "seed": int(seed),
-            "evaluated": evaluated,
-            "resumed": samples - len(tasks),
-            "recomputed": recomputed,
-            "counts": store.counts(),
-            "plan": plan_info,
-            "workers": n_workers,
-            "scheduler": None if scheduler is None else str(scheduler),
-            "wall_time": time.perf_counter() - start,
-        }
+        return _summary(store, csv_path, expected, samples, conditions, seed, evaluated=evaluated,
+                        resumed=samples - len(tasks), recomputed=recomputed, plan=plan_info, workers=n_workers,
+                        scheduler=None if scheduler is None else str(scheduler), wall_time=time.perf_counter() - start)
+
+
+def _summary(store: DoeStore, csv_path: Path, expected: dict, samples: int, conditions: list[str], seed: int,
+             **run: Any) -> dict:
+    """run_doe's JSON-ready summary, its keys in this order."""
+    return {
+        "out_dir": str(store.out_dir), "database": str(store.path), "csv": str(csv_path), "samples": samples,
+        "conditions": conditions, "design_variables": expected["names"], "seed": int(seed),
+        "evaluated": run["evaluated"], "resumed": run["resumed"], "recomputed": run["recomputed"],
+        "counts": store.counts(), "plan": run["plan"], "workers": run["workers"], "scheduler": run["scheduler"],
+        "wall_time": run["wall_time"],
+    }
 
 
 @contextmanager
@@ -172,9 +171,6 @@ def check_physics(cfg: Config) -> None:
     ConfigError naming the field, before the plan."""
     if cfg.physics.model != "native":
         return
-    from ..config import apply_design
-    from ..native_model import native_mapping
-
     native_mapping(cfg)
     for name, bounds in cfg.design_space.items():
         for which, value in zip(("low", "high"), bounds):

@@ -18,6 +18,8 @@ from typing import Any, Mapping
 
 from ..config import apply_design, config_from_dict
 from ..errors import RlvError
+from ..geometry import geometry
+from ..landing import load_compiled_laws, simulate
 from ..responses import per_leg_keys, response_keys
 
 # Column order of the stored results (docs/method.md section 2; the JSON keys of `rlv geometry`). Keys an
@@ -79,11 +81,6 @@ def evaluate_sample(raw_config: dict, design: dict, conditions: list[str]) -> li
     any :class:`RlvError`) becomes a failed row with its message; anything else is a bug and
     propagates.
     """
-    # Imported here so that the DOE machinery (plans, store, runners with other evaluators)
-    # does not need MuJoCo.
-    from ..geometry import geometry
-    from ..landing import simulate
-
     start = time.perf_counter()
     try:
         cfg = apply_design(config_from_dict(raw_config), design)
@@ -116,10 +113,8 @@ def evaluate_sample(raw_config: dict, design: dict, conditions: list[str]) -> li
 
 
 def _prepare_simulation() -> None:
-    """Import the landing (and with it the geometry) and load the native laws, in a fresh worker."""
-    from ..landing import load_native_laws
-
-    load_native_laws()
+    """Load the compiled laws in a fresh worker, before its first landing."""
+    load_compiled_laws()
 
 
 evaluate_sample.prepare = _prepare_simulation

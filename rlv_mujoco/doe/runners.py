@@ -12,9 +12,16 @@ while the driver makes the plan, BLAS single-threaded).
 
 from __future__ import annotations
 
+import logging
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator, Sequence
+
+from rich.progress import (
+    BarColumn, MofNCompleteColumn, Progress as RichProgress, ProgressColumn, TextColumn, TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.text import Text
 
 from ..errors import RlvError
 from ..parallel import check_workers, default_workers, map_batches, process_pool
@@ -95,8 +102,6 @@ def dask_client(scheduler: Any, workers: int | None = None):
     if not isinstance(scheduler, str) or not scheduler:
         raise RlvError(f"scheduler: expected 'local' or an address like tcp://host:8786, got {scheduler!r}")
     if scheduler == "local":
-        import logging
-
         cluster = LocalCluster(
             n_workers=workers or default_workers(),
             threads_per_worker=1,
@@ -146,26 +151,18 @@ def run_dask(
 # -- progress ---------------------------------------------------------------------------------
 
 
+class RateColumn(ProgressColumn):
+    """Finished samples per second, for :func:`rich_progress`."""
+
+    def render(self, task) -> Text:
+        speed = task.finished_speed or task.speed
+        return Text("" if speed is None else f"{speed:.2f} samples/s")
+
+
 @contextmanager
 def rich_progress(description: str = "DOE samples", console: Any = None) -> Iterator[Progress]:
     """For the CLI: a rich progress bar with count, rate and ETA, as a ``progress(done, total)``
     callback for :func:`rlv_mujoco.doe.run_doe`. (The library itself never prints.)"""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress as RichProgress,
-        ProgressColumn,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-    from rich.text import Text
-
-    class RateColumn(ProgressColumn):
-        def render(self, task) -> Text:
-            speed = task.finished_speed or task.speed
-            return Text("" if speed is None else f"{speed:.2f} samples/s")
-
     bar = RichProgress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), RateColumn(),
         TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console,

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..errors import RlvError, damaged_file, whole_number
 from ..numeric import finite_or_none
+from .store import DATABASE_NAME, DoeStore
 
 DEFAULT_GEOMETRY_RESPONSES = ("alpha_deg", "l_max", "margin")
 DEFAULT_LANDING_RESPONSES = ("a_max", "f_max", "s_max", "c_min")
@@ -112,8 +113,6 @@ def sensitivity(
     {"levels", "table", "ranking", "figure", "samples"}; ``figure`` is None here, the caller draws
     it (:func:`rlv_mujoco.report.plot_main_effects`) and records where.
     """
-    from .store import DATABASE_NAME, DoeStore
-
     if not (Path(out_dir) / DATABASE_NAME).is_file():
         raise RlvError(f"{out_dir}: no DOE here (no {DATABASE_NAME})")
     with DoeStore(out_dir) as store, damaged_file(store.path, "DOE store"):

@@ -38,7 +38,9 @@ from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.core.problem import Problem
+from pymoo.optimize import minimize as pymoo_minimize
 from scipy.optimize import Bounds, minimize
 
 from rlv_mujoco.numeric import check_bounds
@@ -527,10 +529,7 @@ class CollaborativeOptimization:
         loose epsilon helps the system algorithm find the right region, a tight one makes the
         polished targets consistent.
         """
-        from pymoo.optimize import minimize as pymoo_minimize
-
         if algorithm is None:
-            from pymoo.algorithms.moo.nsga2 import NSGA2
             algorithm = NSGA2(pop_size=40)
         termination = ("n_gen", 50) if termination is None else termination
         if polish is None:

@@ -31,14 +31,23 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymoo.algorithms.moo.nsga2 import NSGA2
+from pymoo.core.problem import Problem
+from pymoo.indicators.igd import IGD
+from pymoo.optimize import minimize as pymoo_minimize
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+from scipy.optimize import minimize
 
 from ..config import Config, apply_design
 from ..errors import RlvError
-from ..geometry import geometry_batch, is_hard_point
+from ..geometry import geometry, geometry_batch, is_hard_point
+from ..landing import simulate
 from ..responses import KINEMATIC_RESPONSES, check, response
+from .amga import AMGA
 from .co import CollaborativeOptimization, CoResult, Subject
 
 __all__ = [
@@ -193,6 +202,27 @@ class _Objective:
         return float(self.problem.objectives(np.asarray(z, float)[None, :])[0, self.k])
 
 
+def _checked_inputs(cfg: Config, surrogates, conditions: Mapping[str, Sequence[str]] | None
+                    ) -> tuple[list[str], set[str], dict[str, tuple[str, ...]]]:
+    """The design variables in the surrogates' input order, the responses they model and the
+    subjects' conditions; an RlvError if the surrogates do not fit the config."""
+    # Z's columns in the surrogates' input order (a config rebuilt from stored JSON may list
+    # [design_space] in another order than the DOE did)
+    names = list(getattr(surrogates, "input_names", None) or cfg.design_space)
+    if not names:
+        raise RlvError("design_space: no design variables to optimise")
+    if set(names) != set(cfg.design_space):
+        raise RlvError(f"surrogates: inputs {names} are not the design variables "
+                       f"{list(cfg.design_space)} of the config")
+    available = set(getattr(surrogates, "response_names", None) or surrogates.predict(
+        np.array([[np.mean(cfg.design_space[n]) for n in names]])).keys())
+    conditions = {c: tuple(required) for c, required in (conditions or CONDITION_REQUIREMENTS).items()}
+    missing = [r for r in required_responses(conditions) if r not in available]
+    if missing:
+        raise RlvError(f"surrogates: missing response(s) {', '.join(missing)}")
+    return names, available, conditions
+
+
 def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool] | None = None,
                           third_objective: bool = False, epsilon: float = 1e-4,
                           max_evals: int = 250, polish_evals: int = 60,
@@ -211,20 +241,7 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
     sharing out each batch's subject solves (the result does not depend on it: every solve is
     seeded from its target); close the pool with ``problem.co.close()`` (or ``with problem.co:``).
     """
-    # Z's columns in the surrogates' input order (a config rebuilt from stored JSON may list
-    # [design_space] in another order than the DOE did)
-    names = list(getattr(surrogates, "input_names", None) or cfg.design_space)
-    if not names:
-        raise RlvError("design_space: no design variables to optimise")
-    if set(names) != set(cfg.design_space):
-        raise RlvError(f"surrogates: inputs {names} are not the design variables "
-                       f"{list(cfg.design_space)} of the config")
-    available = set(getattr(surrogates, "response_names", None) or surrogates.predict(
-        np.array([[np.mean(cfg.design_space[n]) for n in names]])).keys())
-    conditions = {c: tuple(names) for c, names in (conditions or CONDITION_REQUIREMENTS).items()}
-    missing = [r for r in required_responses(conditions) if r not in available]
-    if missing:
-        raise RlvError(f"surrogates: missing response(s) {', '.join(missing)}")
+    names, available, conditions = _checked_inputs(cfg, surrogates, conditions)
     bounds = np.array([cfg.design_space[n] for n in names], float)
     predict = _predictor(surrogates)
     req = cfg.requirements
@@ -281,10 +298,8 @@ def build_landing_problem(cfg: Config, surrogates, *, stable: Mapping[str, bool]
 def make_algorithm(name: str, pop_size: int = 40):
     """AMGA (the paper's choice) or pymoo's NSGA-II, sized for the landing problem."""
     if name == "amga":
-        from .amga import AMGA
         return AMGA(archive_size=pop_size, initial_pop_size=pop_size)
     if name == "nsga2":
-        from pymoo.algorithms.moo.nsga2 import NSGA2
         return NSGA2(pop_size=pop_size)
     raise ValueError(f"algorithm: expected 'amga' or 'nsga2', got {name!r}")
 
@@ -296,26 +311,20 @@ def solve_co(problem: LandingProblem, algorithm: str = "amga", n_eval: int = 120
                             polish=False)
 
 
-class _AllAtOnce:
+class _AllAtOnce(Problem):
     """pymoo Problem: objectives and every constraint directly on scaled Z, vectorised."""
 
-    def __new__(cls, problem: LandingProblem):
-        from pymoo.core.problem import Problem
+    def __init__(self, problem: LandingProblem):
+        self.problem = problem
+        self.lower, self.span = problem.bounds[:, 0], problem.bounds[:, 1] - problem.bounds[:, 0]
+        n_constr = problem.all_constraints(self.lower + 0.5 * self.span).shape[1]
+        super().__init__(n_var=len(problem.names), n_obj=len(problem.objective_names),
+                         n_ieq_constr=n_constr, xl=0.0, xu=1.0)
 
-        lower, span = problem.bounds[:, 0], problem.bounds[:, 1] - problem.bounds[:, 0]
-        n_constr = problem.all_constraints(lower + 0.5 * span).shape[1]
-
-        class AllAtOnce(Problem):
-            def __init__(self):
-                super().__init__(n_var=len(problem.names), n_obj=len(problem.objective_names),
-                                 n_ieq_constr=n_constr, xl=0.0, xu=1.0)
-
-            def _evaluate(self, x, out, *args, **kwargs):
-                Z = lower + x * span
-                out["F"] = problem.objectives(Z)
-                out["G"] = problem.all_constraints(Z)
-
-        return AllAtOnce()
+    def _evaluate(self, x, out, *args, **kwargs):
+        Z = self.lower + x * self.span
+        out["F"] = self.problem.objectives(Z)
+        out["G"] = self.problem.all_constraints(Z)
 
 
 def solve_all_at_once(problem: LandingProblem, n_eval: int = 6000, pop_size: int = 60,
@@ -324,11 +333,8 @@ def solve_all_at_once(problem: LandingProblem, n_eval: int = 6000, pop_size: int
 
     Returns ``Z`` (physical) and ``F`` of the feasible non-dominated set, and ``wall_time``.
     """
-    from pymoo.algorithms.moo.nsga2 import NSGA2
-    from pymoo.optimize import minimize
-
     start = time.perf_counter()
-    result = minimize(_AllAtOnce(problem), NSGA2(pop_size=pop_size), ("n_eval", int(n_eval)),
+    result = pymoo_minimize(_AllAtOnce(problem), NSGA2(pop_size=pop_size), ("n_eval", int(n_eval)),
                       seed=seed)
     if result.X is None:
         Z, F = np.zeros((0, len(problem.names))), np.zeros((0, len(problem.objective_names)))
@@ -341,8 +347,6 @@ def solve_all_at_once(problem: LandingProblem, n_eval: int = 6000, pop_size: int
 
 def nondominated(F) -> np.ndarray:
     """Indices of the non-dominated rows of F (minimisation)."""
-    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
-
     F = np.atleast_2d(np.asarray(F, float))
     if F.shape[0] == 0:
         return np.zeros(0, int)
@@ -352,8 +356,6 @@ def nondominated(F) -> np.ndarray:
 def front_igd(front, reference) -> float:
     """IGD of ``front`` against ``reference``, both normalised by the reference's range
     (pymoo.indicators.igd.IGD); NaN if either is empty."""
-    from pymoo.indicators.igd import IGD
-
     front, reference = np.asarray(front, float), np.asarray(reference, float)
     if front.size == 0 or reference.size == 0:
         return math.nan
@@ -456,8 +458,6 @@ class CandidateSearch:
 
 
 def _default_simulator(cfg: Config, condition: str) -> dict:
-    from ..landing import simulate
-
     result = simulate(cfg, condition, record=False).to_dict()
     result.pop("trajectory", None)
     return result
@@ -467,8 +467,6 @@ def evaluate_design(cfg: Config, design: Mapping[str, float], simulator: Callabl
                     conditions: Sequence[str] = ("cond1", "cond2")) -> dict:
     """Exact geometry and a real landing per condition for one design: {design, geometry,
     landings}; ``simulator(cfg, condition) -> dict`` (default :func:`rlv_mujoco.simulate`)."""
-    from ..geometry import geometry
-
     if isinstance(conditions, str):  # a name is a sequence of letters: say so, do not land "c", "o"...
         raise TypeError(f"conditions: expected a sequence of condition names, got the string {conditions!r}")
     simulator = simulator or _default_simulator
@@ -524,8 +522,6 @@ def nearest_consistent(problem: LandingProblem, z, margins: Mapping[str, float] 
     constraint boundaries, so the raw target breaks them by a hair (alpha 18.13 deg against 18);
     this is the consistent design a CO result stands for. Returns (design, success).
     """
-    from scipy.optimize import minimize
-
     lower, span = problem.bounds[:, 0], problem.bounds[:, 1] - problem.bounds[:, 0]
     u0 = np.clip((np.asarray(z, float) - lower) / span, 0.0, 1.0)
     margins = dict(margins or {})

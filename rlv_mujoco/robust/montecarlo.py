@@ -35,6 +35,7 @@ from ..doe.evaluate import evaluate_sample, flatten_response
 from ..doe.runners import dask_client, local_pool
 from ..doe.store import SampleStore
 from ..errors import ConfigError, GeometryError, RlvError
+from ..geometry import geometry
 from ..parallel import check_workers
 from .dispersion import DEFAULT_DURATION, as_conditions, sample_points
 from .stats import (CONFIDENCE, Look, check_looks, clopper_pearson, decide, samples_for_no_failure,
@@ -339,8 +340,6 @@ def _check_arguments(cfg: Config, samples, target, looks, workers, evaluator) ->
         raise ConfigError(f"requirements.failure_probability_max (the target): must be in (0, 1), got {target:g}")
     check_workers(workers)
     if evaluator is evaluate_landing:
-        from ..geometry import geometry
-
         geo = geometry(cfg)
         if not geo.valid:  # every landing would fail for the same reason: say it once
             raise GeometryError(f"invalid leg topology: {geo.reason}")

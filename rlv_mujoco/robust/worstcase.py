@@ -35,8 +35,11 @@ from scipy.stats import qmc
 from ..conditions import conditions_to_toml, run_conditions
 from ..config import CONDITION_DIMENSIONS, Config, ConditionSpace, design_vector
 from ..errors import ConfigError, GeometryError, RlvError
+from ..geometry import geometry
+from ..landing import load_compiled_laws
 from ..parallel import check_workers, process_pool
 from .dispersion import as_conditions
+from .montecarlo import DATABASE_NAME, MonteCarloStore
 from .verdict import REQUIREMENTS, failure_modes
 
 Progress = Callable[[int, int], None]
@@ -142,8 +145,6 @@ def fold_into_space(point: np.ndarray, space: ConditionSpace, turns: bool, mirro
 
 def montecarlo_seeds(store_dir: str | Path, cfg: Config, per_requirement: int) -> tuple[np.ndarray, list[str]]:
     """The worst trusted landings of a Monte Carlo store for each requirement, (n, 8), and notes."""
-    from .montecarlo import DATABASE_NAME, MonteCarloStore
-
     store_dir = Path(store_dir)
     if not (store_dir / DATABASE_NAME).is_file():
         raise ConfigError(f"{store_dir}: no {DATABASE_NAME} (run `rlv montecarlo --out {store_dir}` first)")
@@ -325,14 +326,11 @@ def _lander(cfg: Config, lander: Lander | None, workers: int) -> Iterator[Lander
     if lander is not None:
         yield lander
         return
-    from ..geometry import geometry
-    from ..landing import load_native_laws
-
     geo = geometry(cfg)
     if not geo.valid:  # every landing would fail for the same reason: say it once
         raise GeometryError(f"invalid leg topology: {geo.reason}")
     if workers == 1:
         yield lambda conditions: run_conditions(cfg, conditions)
         return
-    with process_pool(workers, load_native_laws) as pool:
+    with process_pool(workers, load_compiled_laws) as pool:
         yield lambda conditions: run_conditions(cfg, conditions, workers=workers, pool=pool)
