@@ -1,7 +1,7 @@
 """The whole-vehicle drop test (docs/conditions.md, "Drop test"; the paper's Tables 10, 11 and Figs. 11-13).
 
 The drop condition (``pad_heights`` under ``[conditions.*]``) releases the vehicle at rest with
-each footpad at its measured height (the pose follows by least squares, landing.initial_state).
+each footpad at its measured height (the pose follows by least squares, touchdown.initial_state).
 Given measured curves, the comparison reports, per channel, the peak values, their times and the
 errors of the simulation against the test; :func:`rlv_mujoco.report.plot_droptest` draws the
 overlay figure.

@@ -252,7 +252,7 @@ _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
 def touchdown(nvh: NativeVehicle, cfg: Config, cond: Condition, name: str = "droptest") -> mujoco.MjData:
-    """The condition's initial state (landing.initial_state) with the struts on the native lock."""
+    """The condition's initial state (touchdown.initial_state) with the struts on the native lock."""
     return landing_initial_state(nvh.vm, cfg, cond, GroundFrame(nvh.vm), name, lock_stroke=nvh.mapping.lock_stroke)
 
 
