@@ -64,3 +64,29 @@ def test_the_package_simulate_and_the_dispatch_are_the_same_landing():
     package = rlv_mujoco.simulate(cfg, "cond1", extend=False)
     np.testing.assert_array_equal(direct.trajectory.stroke, package.trajectory.stroke)
     assert direct.a_max == package.a_max and direct.notes == package.notes
+
+
+# Imports left inside functions outside the study layer, each breaking an optional dependency or
+# keeping `import rlv_mujoco` light; anything else is imported at the top of its module.
+ALLOWED_FUNCTION_IMPORTS = {
+    ("__init__.py", ".landing"),  # the package's lazy API: MuJoCo loads when simulate is asked for
+    ("doe/runners.py", "distributed"), ("doe/runners.py", "dask.distributed"),  # the [dask] extra
+    ("record.py", "rerun"), ("record.py", "rerun.blueprint"), ("record.py", "pyarrow"),  # rerun, at run time
+}
+STUDY_LAYER = {"study.py", "fitting.py", "report.py", "reproduce.py", "robust_design.py", "cli.py"}
+
+
+def test_imports_inside_functions_are_only_the_optional_ones():
+    found = set()
+    for path in PACKAGE.rglob("*.py"):
+        relative = path.relative_to(PACKAGE).as_posix()
+        if relative in STUDY_LAYER or relative.startswith("study/"):
+            continue  # the study layer's own rule lives with it
+        for function in ast.walk(ast.parse(path.read_text())):
+            if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                for node in ast.walk(function):
+                    if isinstance(node, ast.Import):
+                        found |= {(relative, alias.name) for alias in node.names}
+                    elif isinstance(node, ast.ImportFrom):
+                        found.add((relative, "." * node.level + (node.module or "")))
+    assert found == ALLOWED_FUNCTION_IMPORTS
