@@ -30,7 +30,7 @@ from .config import Config
 from .errors import GeometryError, RlvError, writable_file
 from .geometry import geometry, pillar_length, shell_end
 from .landing import LandingResult
-from .responses import LANDING_RESPONSES
+from . import responses as registry
 from .vehicle import condition_ground_normal, quat_between
 
 APPLICATION_ID = "rlv_mujoco"
@@ -123,7 +123,7 @@ def _landing_blueprint(rrb, cfg: Config):
 
 def _summary_markdown(result: LandingResult) -> str:
     lines = [f"**{result.condition}**", ""]
-    for entry in LANDING_RESPONSES:  # every response of the registry, as the tables show it
+    for entry in registry.LANDING_RESPONSES:  # every response of the registry, as the tables show it
         at = f" at t = {getattr(result, entry.time):.3f} s" if entry.time else ""
         unit = f" {entry.display_unit}" if entry.display_unit else ""
         lines.append(f"- {entry.name} = {entry.display(entry.value(result))}{unit}{at}")

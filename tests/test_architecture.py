@@ -16,11 +16,14 @@ PACKAGE = ROOT / "rlv_mujoco"
 #: The floors, bottom up (docs/architecture.md). A module is matched by its dotted name or the
 #: longest prefix listed ("rlv_mujoco.doe" covers rlv_mujoco.doe.store).
 FLOORS: list[tuple[str, ...]] = [
-    ("_version", "errors", "numeric", "progress", "tomlwriter", "responses", "display", "resources"),
+    ("_version", "errors", "numeric", "progress", "tomlwriter", "resources"),
     ("config", "configdoc"),
     ("geometry", "forces", "terrain", "stability"),
+    ("responses", "display"),
     ("vehicle",),
-    ("_laws", "landing", "native_model"),
+    ("landing_result", "touchdown", "native_mapping", "callback_laws", "compiled_laws", "_laws"),
+    ("callback_model", "native_model"),
+    ("landing",),
     ("parallel", "record", "timeseries", "conditions", "droptest", "doe", "surrogate"),
     ("optim", "robust"),
     ("figures",),
@@ -32,9 +35,9 @@ FLOORS: list[tuple[str, ...]] = [
 STUDY_ORDER = ("results", "directory", "steps", "fit", "robust", "report", "pipeline")
 #: Imports allowed inside a function: optional dependencies, imported where they are used.
 OPTIONAL_INSIDE = {"dask", "distributed", "rerun", "pyarrow"}
-#: The modules held to these rules; the physics floors join when their split lands.
-CHECKED_PREFIXES = ("rlv_mujoco._version", "rlv_mujoco.study", "rlv_mujoco.cli", "rlv_mujoco.figures",
-                    "rlv_mujoco.numeric")
+#: The package root gives ``simulate`` on first use (PEP 562), so that ``import rlv_mujoco`` loads
+#: no MuJoCo: its one import inside a function.
+LAZY_API = ("rlv_mujoco", "rlv_mujoco.landing")
 
 
 def _modules() -> dict[str, Path]:
@@ -51,6 +54,8 @@ MODULES = _modules()
 
 
 def _floor(module: str) -> int:
+    if module == "rlv_mujoco":  # the package's API (load_config, geometry, simulate): above all
+        return len(FLOORS)
     name = module.removeprefix("rlv_mujoco.")
     best, floor = -1, None
     for level, names in enumerate(FLOORS):
@@ -93,10 +98,6 @@ def _imports(module: str) -> list[tuple[str, int, bool]]:
     return out
 
 
-def _checked(module: str) -> bool:
-    return any(module == p or module.startswith(p + ".") for p in CHECKED_PREFIXES)
-
-
 def _internal_edges() -> dict[str, set[str]]:
     edges: dict[str, set[str]] = {}
     for module in MODULES:
@@ -114,7 +115,7 @@ def test_every_module_is_on_a_floor():
 
 def test_no_module_imports_a_floor_above_its_own():
     wrong = []
-    for module in filter(_checked, MODULES):
+    for module in MODULES:
         for target, line, _inside in _imports(module):
             if target.startswith("rlv_mujoco.") and _floor(target) > _floor(module):
                 wrong.append(f"{module}:{line} imports {target}")
@@ -134,7 +135,7 @@ def test_the_study_package_imports_in_its_order():
 
 
 def test_no_import_cycle_counting_imports_inside_functions():
-    edges = {m: {t for t in ts if _checked(t)} for m, ts in _internal_edges().items() if _checked(m)}
+    edges = _internal_edges()
     state: dict[str, int] = {}
     cycle: list[str] = []
 
@@ -156,9 +157,9 @@ def test_no_import_cycle_counting_imports_inside_functions():
 
 
 def test_imports_inside_functions_are_only_the_optional_ones():
-    wrong = [f"{module}:{line} imports {target}" for module in filter(_checked, MODULES)
+    wrong = [f"{module}:{line} imports {target}" for module in MODULES
              for target, line, inside in _imports(module)
-             if inside and target.split(".")[0] not in OPTIONAL_INSIDE]
+             if inside and target.split(".")[0] not in OPTIONAL_INSIDE and (module, target) != LAZY_API]
     assert not wrong, "; ".join(wrong)
 
 
@@ -171,7 +172,7 @@ def _documented_long_functions() -> set[str]:
 def test_no_module_over_700_lines_nor_function_over_80_without_a_reason(limit):
     documented = _documented_long_functions()
     wrong = []
-    for module in filter(_checked, MODULES):
+    for module in MODULES:
         path = MODULES[module]
         lines = len(path.read_text().splitlines())
         if lines > limit:

@@ -10,14 +10,15 @@ import typer
 from rich.table import Table
 
 from .. import display
+from .. import responses as registry
 from ..configdoc import config_defaults, config_toml
 from ..errors import RlvError, shown, write_text_whole
 from ..figures import plot_comparison, plot_landing
 from ..geometry import geometry as leg_geometry
+from ..landing import compare_paths
 from ..landing import simulate as land
-from ..native_model import compare_paths, model_xml
+from ..native_model import model_xml
 from ..record import open_viewer, record_deploy, record_landing, recording_enabled
-from ..responses import LANDING_RESPONSES
 from ..timeseries import write_csv
 from ..vehicle import TIMESTEP
 from .app import (
@@ -108,7 +109,7 @@ def model(
 def landing_rows(result, cfg) -> list[tuple[str, str, str]]:
     """One row per response of the registry (with its time and requirement), then the legs."""
     rows = []
-    for entry in LANDING_RESPONSES:
+    for entry in registry.LANDING_RESPONSES:
         value, limit = entry.value(result), entry.limit(cfg.requirements)
         unit = entry.display_unit + (f" at {getattr(result, entry.time):.3f} s" if entry.time else "")
         if entry.sense in ("max", "min"):
@@ -116,7 +117,7 @@ def landing_rows(result, cfg) -> list[tuple[str, str, str]]:
         if entry.sense is not None and not entry.meets(value, limit):
             unit += " FAILS"
         rows.append((f"{entry.label} {entry.name}", entry.display(value), unit.strip()))
-    per_leg = [entry for entry in LANDING_RESPONSES if entry.per_leg]
+    per_leg = [entry for entry in registry.LANDING_RESPONSES if entry.per_leg]
     for i, leg in enumerate(result.legs):
         rows.append((f"leg {i}: " + " / ".join(e.name for e in per_leg),
                      " / ".join(e.display(leg[e.name]) for e in per_leg),

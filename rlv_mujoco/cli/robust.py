@@ -13,7 +13,7 @@ from rich.table import Table
 from .. import display
 from ..errors import RlvError, write_text_whole
 from ..figures import plot_montecarlo
-from ..landing import load_native_laws
+from ..compiled_laws import load_compiled_laws
 from ..parallel import process_pool
 from ..robust import design_config, land_conditions, planned_looks, run_montecarlo, write_worst_conditions
 from ..robust.montecarlo import WORST_NAME, check_samples
@@ -123,7 +123,7 @@ def _subset_estimate(console: Console, cfg, samples: int, seed: int, workers, ou
     n = workers_of(workers)
     memo = None if out_dir is None else out_dir / "subset.sqlite"
     with contextlib.ExitStack() as stack:
-        pool = stack.enter_context(process_pool(n, load_native_laws)) if n > 1 else None
+        pool = stack.enter_context(process_pool(n, load_compiled_laws)) if n > 1 else None
         result, made = design_failure_probability(
             cfg, lambda c, conditions: land_conditions(c, conditions, workers=n, pool=pool), samples=samples,
             seed=seed, memo=memo)

@@ -18,6 +18,8 @@ from typing import Any, Mapping
 
 from ..config import apply_design, config_from_dict
 from ..errors import RlvError
+from ..geometry import geometry
+from ..landing import load_compiled_laws, simulate
 from ..responses import per_leg_keys, response_keys
 
 # Column order of the stored results (docs/method.md section 2; the JSON keys of `rlv geometry`). Keys an
@@ -26,9 +28,22 @@ GEOMETRY_COLUMNS = (
     "alpha_deg", "l_max", "l_min", "l_stow", "sleeve_length", "retracted_length", "margin",
     "geometry_valid", "geometry_reason",
 )
-# the responses of the registry (rlv_mujoco.responses), their per-leg values, the run's times
-LANDING_COLUMNS = response_keys() + per_leg_keys() + ("sim_time", "cpu_time")
-RESPONSE_COLUMNS = GEOMETRY_COLUMNS + LANDING_COLUMNS
+
+
+def landing_columns() -> tuple[str, ...]:
+    """The responses of the registry as it is now (rlv_mujoco.responses), their per-leg values,
+    the run's times: the landing's columns of a new store."""
+    return response_keys() + per_leg_keys() + ("sim_time", "cpu_time")
+
+
+def response_columns() -> tuple[str, ...]:
+    """Every result column of a new store, geometry then landing."""
+    return GEOMETRY_COLUMNS + landing_columns()
+
+
+# the registry's columns as imported (a new store reads the functions above)
+LANDING_COLUMNS = landing_columns()
+RESPONSE_COLUMNS = response_columns()
 ROW_COLUMNS = ("condition", "status", "error", "wall_time")
 
 
@@ -66,11 +81,6 @@ def evaluate_sample(raw_config: dict, design: dict, conditions: list[str]) -> li
     any :class:`RlvError`) becomes a failed row with its message; anything else is a bug and
     propagates.
     """
-    # Imported here so that the DOE machinery (plans, store, runners with other evaluators)
-    # does not need MuJoCo.
-    from ..geometry import geometry
-    from ..landing import simulate
-
     start = time.perf_counter()
     try:
         cfg = apply_design(config_from_dict(raw_config), design)
@@ -103,10 +113,8 @@ def evaluate_sample(raw_config: dict, design: dict, conditions: list[str]) -> li
 
 
 def _prepare_simulation() -> None:
-    """Import the landing (and with it the geometry) and load the native laws, in a fresh worker."""
-    from ..landing import load_native_laws
-
-    load_native_laws()
+    """Load the compiled laws in a fresh worker, before its first landing."""
+    load_compiled_laws()
 
 
 evaluate_sample.prepare = _prepare_simulation

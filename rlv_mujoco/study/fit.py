@@ -54,7 +54,8 @@ __all__ = [
     "fit_surrogates", "surrogate_estimator",
 ]
 
-#: Landing responses that get a surrogate, per condition (the response registry's).
+#: Landing responses that get a surrogate, per condition, and their units: the response registry's
+#: as the package defines it (each fit reads the registry as it is then: :func:`surrogate_names`).
 RESPONSES = surrogate_names()
 UNITS = {name: response(name).unit for name in RESPONSES}
 
@@ -87,7 +88,7 @@ class TrainingData:
 
 def _row_values(rows: Sequence[Mapping[str, Any]], n_samples: int, exclude_unstable: bool
                 ) -> tuple[dict[str, np.ndarray], int, int]:
-    values = {resp: np.full(n_samples, np.nan) for resp in RESPONSES}
+    values = {resp: np.full(n_samples, np.nan) for resp in surrogate_names()}
     failed = unstable = 0
     seen = np.zeros(n_samples, dtype=bool)
     for row in rows:
@@ -99,7 +100,7 @@ def _row_values(rows: Sequence[Mapping[str, Any]], n_samples: int, exclude_unsta
         if exclude_unstable and row.get("stable") is not None and not bool(row["stable"]):
             unstable += 1
             continue
-        for resp in RESPONSES:
+        for resp in surrogate_names():
             value = row.get(resp)
             if value is not None:
                 values[resp][sample] = float(value)
@@ -116,7 +117,7 @@ def _read_store(directory: Path, exclude_unstable: bool = True) -> TrainingData:
         for condition in conditions:
             values, failed, unstable = _row_values(store.results(condition=condition), X.shape[0],
                                                    exclude_unstable)
-            for resp in RESPONSES:
+            for resp in surrogate_names():
                 key = f"{condition}.{resp}"
                 responses[key] = values[resp]
                 n_failed[key], n_unstable[key] = failed, unstable
@@ -139,8 +140,8 @@ def fit_surrogates(data: TrainingData, workers: int | None = None,
     template = RBFSurrogate(**{**template.get_params(), "bounds": data.bounds})
     metadata = {
         "conditions": data.conditions,
-        "responses": list(RESPONSES),
-        "units": dict(UNITS),
+        "responses": list(surrogate_names()),
+        "units": {name: response(name).unit for name in surrogate_names()},
         "doe_seed": data.meta.get("seed"),
         "doe_samples": int(data.X.shape[0]),
         "config_digest": data.meta.get("config_digest"),
@@ -267,7 +268,7 @@ def _rows(surrogates: SurrogateSet, data: TrainingData, actual: Mapping[str, np.
             "n_failed": data.n_failed[name], "n_unstable": data.n_unstable[name],
             "cv_rmse": finite_or_none(info["cv_rmse"]), "cv_r2": finite_or_none(info["cv_r2"]),
             "test_n": 0, "test_rmse": None, "test_r2": None, "test_max_abs_error": None,
-            "unit": UNITS[name.rsplit(".", 1)[1]],
+            "unit": response(name).unit,
         }
         if name in actual and actual[name].size >= 2:
             scores = accuracy(actual[name], predicted[name])

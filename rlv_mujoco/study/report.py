@@ -21,17 +21,18 @@ from ..figures import (
     plot_changes, plot_montecarlo, plot_pareto_fronts, plot_predicted_vs_actual, plot_price_of_robustness,
     plot_subject_histories,
 )
+from ..responses import response
 from ..robust.stats import clopper_pearson, upper_bound
 from .directory import StudyDir
-from .fit import UNITS, FitReport
+from .fit import FitReport
 from .results import (
-    ALGORITHMS, ALL_AT_ONCE, ALPHA_MARGIN_DEG, FIT_FIGURE, FRONTS_FIGURE, HISTORIES_FIGURE, MARGIN_RMSE,
+    ALGORITHMS, ALL_AT_ONCE, ALPHA_MARGIN_DEG, Comparison, FIT_FIGURE, FRONTS_FIGURE, HISTORIES_FIGURE, MARGIN_RMSE,
     PAPER_CHANGES, REPORT, STOPS, AllAtOnce, Optimum, OptimizeStudy, ReproduceSummary, RobustSettings, RobustStudy,
     Verification, changes_figure, optimum_file, verification_file,
 )
 from .robust import comparison_rows, stage_montecarlos
 
-__all__ = ["write_report", "markdown_table", "robust_lines", "price_points", "draw_fit_figure",
+__all__ = ["write_report", "markdown_table", "table12_markdown", "robust_lines", "price_points", "draw_fit_figure",
            "draw_optimize_figures", "draw_robust_figures", "ROBUST_FIGURES"]
 
 
@@ -45,7 +46,7 @@ def draw_fit_figure(report: FitReport) -> str | None:
     if target is None or not report.actual:
         return None
     validation = report.validation
-    units = {name: UNITS[name.rsplit(".", 1)[1]] for name in report.actual}
+    units = {name: response(name).unit for name in report.actual}
     title = f"Surrogates of {Path(report.doe_dir).name}: {validation['n']} fresh designs (seed {validation['seed']})"
     return str(plot_predicted_vs_actual(report.actual, report.predicted, target, units=units, title=title))
 
@@ -260,11 +261,17 @@ def _verification_lines(study: OptimizeStudy) -> list[str]:
                        [[r["name"], _fmt(r["baseline"], 5), _fmt(r["optimum"], 5),
                          f"{r['change_percent']:+.2f}"] for r in table.parameters]), "",
         "Responses, baseline vs optimum (Table 12; real landings for both):", "",
-        markdown_table(["response", "baseline", "optimum", "change (%)", "paper (%)", "vs paper"],
-                       [[r["label"], _fmt(r["baseline"]), _fmt(r["optimum"]), f"{r['change_percent']:+.2f}",
-                         "-" if r["paper_percent"] is None else f"{r['paper_percent']:+.2f}",
-                         _versus_paper(r)] for r in table.table12]), "",
+        table12_markdown(table), "",
         f"![changes]({changes_figure(study.algorithm)})", ""]
+
+
+def table12_markdown(table: Comparison) -> str:
+    """Table 12 of a comparison: every compared response, baseline against optimum, beside the
+    paper's change where it gives one."""
+    return markdown_table(["response", "baseline", "optimum", "change (%)", "paper (%)", "vs paper"],
+                          [[r["label"], _fmt(r["baseline"]), _fmt(r["optimum"]), f"{r['change_percent']:+.2f}",
+                            "-" if r["paper_percent"] is None else f"{r['paper_percent']:+.2f}",
+                            _versus_paper(r)] for r in table.table12])
 
 
 def _time_lines(summary: ReproduceSummary) -> list[str]:

@@ -53,7 +53,7 @@ from scipy.stats import norm
 from ..config import apply_design, design_vector
 from ..errors import RlvError
 from ..geometry import geometry
-from ..landing import load_native_laws
+from ..compiled_laws import load_compiled_laws
 from ..numeric import jsonable
 from ..parallel import check_workers, default_workers, process_pool
 from ..progress import Phases, no_phases
@@ -187,7 +187,7 @@ class RobustStage:
         baseline = self.baseline_values(base)
         with contextlib.ExitStack() as stack:
             if self.workers > 1:  # one pool for every landing batch of the searches and estimates
-                self.pool = stack.enter_context(process_pool(self.workers, load_native_laws))
+                self.pool = stack.enter_context(process_pool(self.workers, load_compiled_laws))
             self.say("Monte Carlo of the baseline and of the two-condition optimum")
             base_mc = self.montecarlo("montecarlo_baseline", design_vector(self.cfg), self.robust.compare_samples,
                                       self.robust.compare_seed)

@@ -25,6 +25,7 @@ from ..optim.landing_problem import (
     verify_candidates,
 )
 from ..parallel import check_workers, default_workers
+from ..responses import compared as compared_responses
 from ..responses import response, surrogate_names
 from .directory import StudyDir, digest
 from .results import (
@@ -224,12 +225,20 @@ def _geometry_row(key: str, label: str, name: str):
     return key, label, lambda r: r.geometry[name]
 
 
-#: The rows of the paper's Table 12: (key, label, value of an evaluated design in the label's unit)
-TABLE12 = (
-    _landing_row("a_max", "cond1"), _landing_row("f_max", "cond1"), _landing_row("c_min", "cond2"),
-    _geometry_row("alpha", "alpha (deg)", "alpha_deg"), _geometry_row("L_max", "L_max (m)", "l_max"),
-    _geometry_row("e", "e (m)", "margin"), _landing_row("s_max", "cond2"), _landing_row("eta", "cond1"),
-)
+#: The geometry's rows of the paper's Table 12: (key, label, value of an evaluated design).
+GEOMETRY_ROWS = (_geometry_row("alpha", "alpha (deg)", "alpha_deg"), _geometry_row("L_max", "L_max (m)", "l_max"),
+                 _geometry_row("e", "e (m)", "margin"))
+
+
+#: The paper's order of Table 12's rows; a compared response it does not name comes after them.
+TABLE12_ORDER = ("a_max", "f_max", "c_min", "alpha", "L_max", "e", "s_max", "eta")
+
+
+def table12_rows() -> list[tuple]:
+    """The rows of the paper's Table 12, read from the response registry when asked: every landing
+    response it compares (``Response.compared``) and the geometry's, in the paper's order."""
+    rows = [_landing_row(entry.name, entry.compared) for entry in compared_responses()] + list(GEOMETRY_ROWS)
+    return sorted(rows, key=lambda row: TABLE12_ORDER.index(row[0]) if row[0] in TABLE12_ORDER else len(TABLE12_ORDER))
 
 
 def comparison(baseline, chosen) -> Comparison:
@@ -237,7 +246,7 @@ def comparison(baseline, chosen) -> Comparison:
     candidate against the baseline (each with ``design``, ``geometry``, ``landings``; the
     candidate with the surrogates' ``predicted`` values too)."""
     table12 = []
-    for key, label, get in TABLE12:
+    for key, label, get in table12_rows():
         if get(baseline) is None or get(chosen) is None:
             continue
         old, new = float(get(baseline)), float(get(chosen))
