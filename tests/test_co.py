@@ -178,3 +178,16 @@ def test_history_counts_the_targets_each_subject_accepts():
     history.record(3, np.array([[0.0, 2e-4], [1e-4, 0.0], [5e-5, 3e-3]]), "system", epsilon=1e-4)
     assert history.consistent == [[1.0, 1.0 / 3.0]]
     assert history.j_max == [[1e-4, 3e-3]] and history.j_min == [[0.0, 0.0]]
+
+
+def test_progress_follows_the_system_evaluations_and_changes_nothing():
+    """``progress(done, total)`` after each generation: the GA's own evaluation count, up to an
+    n_eval termination's total; the front is the one found without it."""
+    seen = []
+    result = make_co(epsilon=1e-4).solve(NSGA2(pop_size=10), ("n_eval", 60), seed=4,
+                                         progress=lambda done, total: seen.append((done, total)))
+    plain = make_co(epsilon=1e-4).solve(NSGA2(pop_size=10), ("n_eval", 60), seed=4)
+    assert [done for done, _ in seen] == list(range(10, 10 * len(seen) + 1, 10))  # one generation each
+    assert all(total == 60 for _, total in seen) and seen[-1] == (60, 60)
+    assert result.n_system_evals == 60 + len(result.Z)  # and the final front evaluated once more
+    np.testing.assert_array_equal(result.Z, plain.Z)

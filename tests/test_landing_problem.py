@@ -175,7 +175,10 @@ def test_verification_skips_a_candidate_that_fails_for_real(cfg):
         return {"a_max": 60.0 if hard else 30.0, "f_max": 1e5, "s_max": 0.12, "c_min": 0.9,
                 "stable": True}
 
-    result = verify_candidates(cfg, names, Z, F, simulator=fake_simulator)
+    counted = []
+    result = verify_candidates(cfg, names, Z, F, simulator=fake_simulator,
+                               progress=lambda done, total: counted.append((done, total)))
+    assert counted == [(0, 2), (1, 2), (2, 2)]  # each candidate landed, of the two it may try
     assert result.chosen == 1
     first, second = result.tried
     assert first.index == 0 and not first.ok

@@ -87,8 +87,9 @@ def optimize(
         raise RlvError(f"--evals: must be >= {2 * settings.pop_size}, got {evals}")
     settings = settings if evals is None else replace(settings, co_evals=evals)
     console = console_for(json_)
-    with console.status(f"CO with {algorithm.upper()} and real landings of the optimum"):
-        study = optimize_study(doe_dir, algorithm, seed=seed, settings=settings, workers=workers_of(workers))
+    with phases_bar(console) as phases:
+        study = optimize_study(doe_dir, algorithm, seed=seed, settings=settings, workers=workers_of(workers),
+                               progress=phases)
         draw_optimize_figures(StudyDir(doe_dir), study)
     optimum = study.optimum
     console.print(f"CO {algorithm.upper()}: {len(optimum.F)} Pareto points from "
@@ -101,9 +102,10 @@ def optimize(
     payload = study.to_dict()
     if robust:
         stage = replace(ROBUST_QUICK if settings.quick else ROBUST_FULL, algorithm=algorithm)
-        result = robust_design(doe_dir, settings=settings, robust=stage, workers=workers_of(workers),
-                               log=lambda message: console.print(message, highlight=False),
-                               start=study)
+        with phases_bar(console) as phases:
+            result = robust_design(doe_dir, settings=settings, robust=stage, workers=workers_of(workers),
+                                   log=lambda message: console.print(message, highlight=False),
+                                   start=study, progress=phases)
         draw_robust_figures(doe_dir, stage, result)
         _robust_table(console, result)
         payload["robust"] = result.to_dict()

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2
+from pymoo.core.callback import Callback
 from pymoo.core.problem import Problem
 from pymoo.optimize import minimize as pymoo_minimize
 from scipy.optimize import Bounds, minimize
@@ -46,6 +47,7 @@ from scipy.optimize import Bounds, minimize
 from rlv_mujoco.numeric import check_bounds
 from rlv_mujoco.optim.asa import asa_minimize
 from rlv_mujoco.parallel import start_pool
+from rlv_mujoco.progress import Progress
 
 __all__ = [
     "Subject",
@@ -310,6 +312,20 @@ def _wants_subject_x(function: Callable) -> bool:
     return len(positional) >= 2 or any(p.kind == p.VAR_POSITIONAL for p in positional)
 
 
+class _EvaluationCount(Callback):
+    """pymoo's per-generation callback, as a ``progress(system evaluations, total)``."""
+
+    def __init__(self, progress: Progress | None, termination):
+        super().__init__()
+        self.progress = progress
+        self.total = int(termination[1]) if isinstance(termination, tuple) and termination[0] == "n_eval" else None
+
+    def notify(self, algorithm) -> None:
+        if self.progress is not None:
+            done = int(algorithm.evaluator.n_eval)
+            self.progress(done, max(done, self.total or done))
+
+
 class CollaborativeOptimization:
     """Braun's relaxed collaborative optimisation over targets Z.
 
@@ -519,7 +535,7 @@ class CollaborativeOptimization:
 
     def solve(self, algorithm=None, termination=None, *, seed: int = 1, polish: bool | None = None,
               polish_epsilon: float | None = None, polish_maxiter: int = 100,
-              verbose: bool = False) -> CoResult:
+              verbose: bool = False, progress: Progress | None = None) -> CoResult:
         """Run the system-level algorithm (default NSGA-II, pop 40) and collect the result.
 
         ``termination`` is any pymoo termination (default ``("n_gen", 50)``). ``polish``
@@ -527,7 +543,8 @@ class CollaborativeOptimization:
         post-optimality gradients of J_i*; it is kept only if it is feasible and better.
         ``polish_epsilon`` (default ``epsilon``) lets the polish tighten the relaxation: a
         loose epsilon helps the system algorithm find the right region, a tight one makes the
-        polished targets consistent.
+        polished targets consistent. ``progress(done, total)`` follows the system evaluations
+        after each generation (total: an ``("n_eval", N)`` termination's N, else the count so far).
         """
         if algorithm is None:
             algorithm = NSGA2(pop_size=40)
@@ -537,7 +554,8 @@ class CollaborativeOptimization:
         if polish and len(self.objectives) != 1:
             raise ValueError("polish: only for a single objective")
         try:
-            raw = pymoo_minimize(self.problem(), algorithm, termination, seed=seed, verbose=verbose)
+            raw = pymoo_minimize(self.problem(), algorithm, termination, seed=seed, verbose=verbose,
+                                 callback=_EvaluationCount(progress, termination))
             if raw.opt is not None and len(raw.opt) > 0:
                 U = np.atleast_2d(raw.opt.get("X"))
             else:

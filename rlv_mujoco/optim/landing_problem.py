@@ -46,6 +46,7 @@ from ..config import Config, apply_design
 from ..errors import RlvError
 from ..geometry import geometry, geometry_batch, is_hard_point
 from ..landing import simulate
+from ..progress import Progress, no_progress
 from ..responses import KINEMATIC_RESPONSES, check, response
 from .amga import AMGA
 from .co import CollaborativeOptimization, CoResult, Subject
@@ -305,10 +306,11 @@ def make_algorithm(name: str, pop_size: int = 40):
 
 
 def solve_co(problem: LandingProblem, algorithm: str = "amga", n_eval: int = 1200,
-             pop_size: int = 40, seed: int = 1) -> CoResult:
-    """The CO front: the system GA alone (no SLSQP polish: it is single-objective only)."""
+             pop_size: int = 40, seed: int = 1, progress: Progress | None = None) -> CoResult:
+    """The CO front: the system GA alone (no SLSQP polish: it is single-objective only).
+    ``progress(done, total)`` follows the system evaluations."""
     return problem.co.solve(make_algorithm(algorithm, pop_size), ("n_eval", int(n_eval)), seed=seed,
-                            polish=False)
+                            polish=False, progress=progress)
 
 
 class _AllAtOnce(Problem):
@@ -482,19 +484,24 @@ def evaluate_design(cfg: Config, design: Mapping[str, float], simulator: Callabl
 
 def verify_candidates(cfg: Config, names: Sequence[str], Z, F, *, simulator: Callable | None = None,
                       max_candidates: int = 8, repair: Callable | None = None,
-                      conditions: Mapping[str, Sequence[str]] | None = None) -> CandidateSearch:
+                      conditions: Mapping[str, Sequence[str]] | None = None,
+                      progress: Progress | None = None) -> CandidateSearch:
     """Simulate Pareto points for real, nearest the ideal point first, until one meets every
     requirement (docs/method.md section 8). ``simulator(cfg, condition) -> dict`` with a_max,
     f_max, s_max, c_min, stable (default: the MuJoCo landing). ``repair(z) -> (design, ok)``
     (e.g. :func:`nearest_consistent`) turns a CO target into the design that is simulated;
     the record keeps both (``target``, ``design``). ``conditions``: condition -> requirements
-    landed and checked (default :data:`CONDITION_REQUIREMENTS`)."""
+    landed and checked (default :data:`CONDITION_REQUIREMENTS`). ``progress(done, total)`` counts
+    the candidates landed, of at most ``max_candidates``."""
     conditions = dict(conditions or CONDITION_REQUIREMENTS)
     Z = np.atleast_2d(np.asarray(Z, float))
     if Z.shape[0] == 0:
         raise RlvError("verification: the Pareto set is empty (no feasible design found)")
     tried = []
-    for index in ideal_point_order(F)[:max_candidates]:
+    order = ideal_point_order(F)[:max_candidates]
+    progress = progress or no_progress
+    progress(0, len(order))
+    for index in order:
         design, repaired = Z[index], None
         if repair is not None:
             design, repaired = repair(Z[index])
@@ -507,6 +514,7 @@ def verify_candidates(cfg: Config, names: Sequence[str], Z, F, *, simulator: Cal
         tried.append(Candidate(index=int(index), **record,
                                target={n: float(v) for n, v in zip(names, Z[index])},
                                repaired=repaired, checks=checks, ok=not failed, failed=failed))
+        progress(len(tried), len(order))
         if not failed:
             return CandidateSearch(chosen=int(index), tried=tried)
     return CandidateSearch(chosen=None, tried=tried)

@@ -30,7 +30,7 @@ from .results import (
     ReproduceSummary, RobustSettings, RobustStudy, Settings,
 )
 from .robust import robust_design
-from .steps import all_at_once_dir, optimize_dir, optimize_study, run_baseline
+from .steps import all_at_once_dir, co_phase, optimize_dir, optimize_study, run_baseline
 
 __all__ = ["reproduce", "check_robust_stage"]
 
@@ -134,7 +134,8 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
     for algorithm in ALGORITHMS:
         say(f"CO with {algorithm.upper()} ({settings.co_evals} system evaluations)")
         optima[algorithm] = timed(f"co_{algorithm}", lambda: optimize_dir(
-            study.path, algorithm, seed=co_seed, settings=settings, reused=reused, workers=workers))
+            study.path, algorithm, seed=co_seed, settings=settings, reused=reused, workers=workers,
+            progress=phases(co_phase(algorithm), "system evaluations")))
     say("all-at-once check (NSGA-II on objectives and all constraints)")
     aao = timed("all_at_once", lambda: all_at_once_dir(study.path, seed=co_seed, settings=settings, reused=reused))
     studies = {}
@@ -142,7 +143,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
         say(f"verification of the {algorithm.upper()} optimum by real landings")
         studies[algorithm] = timed(f"verify_{algorithm}", lambda: draw_optimize_figures(study, optimize_study(
             study.path, algorithm, seed=co_seed, settings=settings, simulator=simulator, reused=reused,
-            optimum=optima[algorithm], baseline=baseline)))
+            optimum=optima[algorithm], baseline=baseline, progress=phases)))
     robust_result = None
     if robust is not None:
         say("robust design across the touchdown dispersion (a search on real landings over common touchdowns, "

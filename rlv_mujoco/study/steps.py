@@ -25,6 +25,7 @@ from ..optim.landing_problem import (
     verify_candidates,
 )
 from ..parallel import check_workers, default_workers
+from ..progress import Phases, Progress, no_phases
 from ..responses import compared as compared_responses
 from ..responses import response, surrogate_names
 from .directory import StudyDir, digest
@@ -110,7 +111,7 @@ def run_baseline(cfg: Config, out_dir: str | Path, simulator: Callable | None = 
 
 def optimize_dir(doe_dir: str | Path, algorithm: str = "amga", *, seed: int = 1,
                  settings: Settings = FULL, reused: list | None = None, force: bool = False,
-                 workers: int | None = None) -> Optimum:
+                 workers: int | None = None, progress: Progress | None = None) -> Optimum:
     """The landing CO on DIR's surrogates with AMGA or NSGA-II: DIR/optimize_<algorithm>.json
     (Pareto set Z, objectives F, J, histories, counts) and .npz (Z, F, J). ``workers``
     processes share out the subject solves (default: one per CPU; the result is the same)."""
@@ -125,7 +126,7 @@ def optimize_dir(doe_dir: str | Path, algorithm: str = "amga", *, seed: int = 1,
         start = time.perf_counter()
         with problem.co:  # its worker processes, if any, end with the run
             result = solve_co(problem, algorithm, n_eval=settings.co_evals, pop_size=settings.pop_size,
-                              seed=seed)
+                              seed=seed, progress=progress)
         wall = time.perf_counter() - start
         keep = np.flatnonzero(result.feasible)
         return Optimum(
@@ -172,7 +173,8 @@ def all_at_once_dir(doe_dir: str | Path, *, seed: int = 1, settings: Settings = 
 
 
 def verify_dir(doe_dir: str | Path, optimum: Optimum, *, settings: Settings = FULL,
-               simulator: Callable | None = None, reused: list | None = None) -> Verification:
+               simulator: Callable | None = None, reused: list | None = None,
+               progress: Progress | None = None) -> Verification:
     """Real landings of the Pareto set, nearest the ideal point first, until one meets every
     requirement (DIR/verification_<algorithm>.json), with the surrogates' predictions of it."""
     study = StudyDir(doe_dir)
@@ -181,16 +183,18 @@ def verify_dir(doe_dir: str | Path, optimum: Optimum, *, settings: Settings = FU
               "max_candidates": settings.max_candidates, "margins": MARGIN_RULE,
               "simulator": _simulator_name(simulator)}
     return study.cached(verification_file(optimum.algorithm), Verification, inputs,
-                        lambda: _verify(study, optimum, settings, simulator), reused=reused)
+                        lambda: _verify(study, optimum, settings, simulator, progress), reused=reused)
 
 
-def _verify(study: StudyDir, optimum: Optimum, settings: Settings, simulator: Callable | None) -> Verification:
+def _verify(study: StudyDir, optimum: Optimum, settings: Settings, simulator: Callable | None,
+            progress: Progress | None = None) -> Verification:
     Z, F, relaxed = optimum.candidates
     problem, _stability, surrogates = _problem(study, settings, 1)
     margins = constraint_margins(study)
     search = verify_candidates(
         study.config(), optimum.names, Z, F, simulator=simulator or _simulate,
-        max_candidates=settings.max_candidates, repair=lambda z: nearest_consistent(problem, z, margins))
+        max_candidates=settings.max_candidates, repair=lambda z: nearest_consistent(problem, z, margins),
+        progress=progress)
     span = problem.bounds[:, 1] - problem.bounds[:, 0]
     for candidate in search.tried:
         X = np.array([[candidate.design[n] for n in optimum.names]])
@@ -273,17 +277,31 @@ def comparison(baseline, chosen) -> Comparison:
 
 
 
+def co_phase(algorithm: str) -> str:
+    """The progress line of a CO."""
+    return f"CO with {algorithm.upper()}: system evaluations"
+
+
+def verification_phase(algorithm: str) -> str:
+    """The progress line of a verification."""
+    return f"verification of the {algorithm.upper()} optimum: candidates landed for real"
+
+
 def optimize_study(doe_dir: str | Path, algorithm: str = "amga", *, seed: int = 1,
                    settings: Settings = FULL, simulator: Callable | None = None,
                    reused: list | None = None, optimum: Optimum | None = None,
-                   baseline: Baseline | None = None, workers: int | None = None) -> OptimizeStudy:
+                   baseline: Baseline | None = None, workers: int | None = None,
+                   progress: Phases | None = None) -> OptimizeStudy:
     """`rlv optimize DIR`: CO, verification and the baseline comparison for one algorithm
-    (its figures: study.report.draw_optimize_figures)."""
+    (its figures: study.report.draw_optimize_figures). ``progress``: the phases of the work
+    (the CO's system evaluations, the candidates verified)."""
+    phases = progress or no_phases
     cfg = StudyDir(doe_dir).config()
     if optimum is None:
         optimum = optimize_dir(doe_dir, algorithm, seed=seed, settings=settings, reused=reused,
-                               workers=workers)
-    verification = verify_dir(doe_dir, optimum, settings=settings, simulator=simulator, reused=reused)
+                               workers=workers, progress=phases(co_phase(algorithm), "system evaluations"))
+    verification = verify_dir(doe_dir, optimum, settings=settings, simulator=simulator, reused=reused,
+                              progress=phases(verification_phase(algorithm), "candidates"))
     if baseline is None:
         baseline = run_baseline(cfg, doe_dir, simulator=simulator, reused=reused)
     chosen = verification.chosen_candidate
