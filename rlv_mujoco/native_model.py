@@ -532,8 +532,36 @@ def model_xml(cfg: Config, condition: str | None = None) -> str:
         body.pos, body.quat = keys[0][1].qpos[0:3].tolist(), keys[0][1].qpos[3:7].tolist()
     for name, data in keys:
         spec.add_key(name=name, time=0.0, qpos=data.qpos.tolist(), qvel=data.qvel.tolist())
+    _dress_for_viewer(spec, cfg)
     spec.compile()
     return spec.to_xml()
+
+
+def _dress_for_viewer(spec: mujoco.MjSpec, cfg: Config) -> None:
+    """What a person opening the file wants and the landings do not need: a sky, a textured
+    ground, a camera that follows the vehicle, and sensors named for what the tool reports (the
+    body's acceleration at the CG, each pad's clearance). None of it changes the physics."""
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.55, 0.7, 0.9], rgb2=[0.05, 0.08, 0.15], width=512, height=3072)
+    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                     rgb1=[0.42, 0.45, 0.38], rgb2=[0.5, 0.53, 0.45], width=512, height=512,
+                     mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=[0.6, 0.63, 0.55])
+    spec.add_material(name="ground", textures=["", "grid"], texrepeat=[1.0, 1.0], texuniform=True, reflectance=0.1)
+    for geom in spec.worldbody.geoms:
+        if geom.name == "ground" and geom.type == mujoco.mjtGeom.mjGEOM_PLANE:
+            geom.material, geom.rgba = "ground", [1.0, 1.0, 1.0, 1.0]
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 960  # offscreen renders up to this
+    radius = max(2.0, geometry(cfg).shell_length + 1.0)  # about the pads' circle, m
+    spec.body("vehicle").add_camera(name="track", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+                                    pos=[3.2 * radius, -3.2 * radius, 1.6 * radius],
+                                    xyaxes=[1.0, 1.0, 0.0, -0.3, 0.3, 0.9])
+    sensor, obj = mujoco.mjtSensor, mujoco.mjtObj
+    spec.add_sensor(name="cg_accel", type=sensor.mjSENS_ACCELEROMETER, objtype=obj.mjOBJ_SITE, objname="cg")
+    spec.add_sensor(name="cg_velocity", type=sensor.mjSENS_VELOCIMETER, objtype=obj.mjOBJ_SITE, objname="cg")
+    for i in range(cfg.vehicle.legs):
+        spec.add_sensor(name=f"clearance_pad{i}", type=sensor.mjSENS_GEOMDIST, objtype=obj.mjOBJ_GEOM,
+                        objname=f"pad{i}", reftype=obj.mjOBJ_GEOM, refname="ground", cutoff=_DISTANCE_CUTOFF)
 
 
 # --- many landings at once ---------------------------------------------------------------------------

@@ -98,6 +98,36 @@ def test_written_mjcf_lands_like_simulate(reference_cfg, native_cfg, tmp_path):
     assert peak == pytest.approx(result.a_max, rel=2e-3)
 
 
+def test_written_mjcf_is_dressed_for_a_person_and_its_sensors_say_what_they_read(reference_cfg, tmp_path):
+    """A sky, a textured ground, a camera that follows the vehicle; the CG's acceleration and each
+    pad's clearance as named sensors, which read what the tool computes (checked here against
+    MuJoCo's own state after a step)."""
+    target = tmp_path / "vehicle.xml"
+    target.write_text(nm.model_xml(reference_cfg))
+    model = mujoco.MjModel.from_xml_path(str(target))
+    names = {kind: [mujoco.mj_id2name(model, obj, k) for k in range(count)] for kind, obj, count in (
+        ("texture", mujoco.mjtObj.mjOBJ_TEXTURE, model.ntex), ("material", mujoco.mjtObj.mjOBJ_MATERIAL, model.nmat),
+        ("camera", mujoco.mjtObj.mjOBJ_CAMERA, model.ncam), ("sensor", mujoco.mjtObj.mjOBJ_SENSOR, model.nsensor))}
+    assert {"sky", "grid"} <= set(names["texture"]) and "ground" in names["material"]
+    assert model.tex_type[names["texture"].index("sky")] == mujoco.mjtTexture.mjTEXTURE_SKYBOX
+    ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    assert model.geom_matid[ground] == names["material"].index("ground")
+    camera = names["camera"].index("track")
+    assert model.cam_mode[camera] == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
+    assert {"cg_accel", "cg_velocity", "clearance_pad0", "clearance_pad3"} <= set(names["sensor"])
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_step(model, data)
+    mujoco.mj_forward(model, data)
+    read = {name: data.sensor(name).data.copy() for name in ("cg_velocity", "clearance_pad0")}
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "vehicle")
+    rotation = data.xmat[body].reshape(3, 3)
+    np.testing.assert_allclose(read["cg_velocity"], rotation.T @ data.qvel[0:3], rtol=1e-9, atol=1e-12)
+    pad = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "pad0")
+    height = data.geom_xpos[pad][2] - model.geom_size[pad][0]  # level ground: the pad sphere's lowest point
+    assert read["clearance_pad0"][0] == pytest.approx(height, abs=1e-9)
+
+
 # --- the mapping, on small models ----------------------------------------------------------------
 
 

@@ -14,6 +14,7 @@ from rich.progress import (
     BarColumn, MofNCompleteColumn, Progress as RichProgress, ProgressColumn, TextColumn, TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from rich.table import Column
 from rich.text import Text
 
 from ..progress import Phases, Progress
@@ -23,6 +24,9 @@ __all__ = ["phase_progress", "single_progress"]
 
 class _RateColumn(ProgressColumn):
     """Units done in this run per second (a resumed count is not work done now)."""
+
+    def __init__(self):
+        super().__init__(table_column=Column(no_wrap=True))
 
     def render(self, task) -> Text:
         elapsed = task.elapsed or 0.0
@@ -80,8 +84,8 @@ class _Display:
         phase, self.current = self.current, None
         if phase is None or phase.started is None:
             return
-        if self.terminal:
-            self.bar.update(phase.task, completed=phase.done)
+        if self.terminal:  # a phase that stops early (a verification's first good candidate) is done
+            self.bar.update(phase.task, completed=phase.done, total=phase.done or phase.total)
             self.bar.stop_task(phase.task)
             return
         elapsed = time.perf_counter() - phase.started
