@@ -160,7 +160,7 @@ def doe(
     check_seed(seed)
     n_workers = None if scheduler is not None and workers is None else workers_of(workers)
     console = console_for(json_)
-    with progress_bar("DOE: designs landed in every condition", console, "designs") as update:
+    with progress_bar("DOE", console, "designs") as update:
         summary = run_doe(cfg, out_dir, samples, names, workers=n_workers, seed=seed, scheduler=scheduler,
                           progress=update)
     table = Table(title=f"DOE {out_dir}: {samples} designs, plan min distance {summary['plan'].get('min_distance', float('nan')):.3f}", title_justify="left")
@@ -221,7 +221,7 @@ def fit(
     if config is not None or set_:  # the DOE's own config otherwise (StudyDir.config)
         cfg = StudyDir(doe_dir).config(config, parse_overrides(set_) if set_ else None)
     console = console_for(json_)
-    with progress_bar("fit: fresh validation designs landed", console, "designs") as update:
+    with progress_bar("fit: validation designs", console, "designs") as update:
         report = fit_doe(doe_dir, validate=validate, seed=seed, workers=workers_of(workers), progress=update, cfg=cfg)
     draw_fit_figure(report)
     table = Table(title=f"Surrogates of {doe_dir} (fit {report.fit_time:.1f} s; test: {validate} fresh designs)",

@@ -128,14 +128,14 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
     say("baseline: geometry and both critical landings")
     baseline = timed("baseline", lambda: run_baseline(cfg, study.path, simulator, reused))
     phases = progress or no_phases
-    doe = run.doe(seed, phases(f"DOE: designs landed in {' and '.join(default_conditions(cfg))}", "designs"))
-    fit = timed("fit", lambda: run.fit(phases("fit: fresh validation designs landed", "designs")))
+    doe = run.doe(seed, phases(f"DOE ({', '.join(default_conditions(cfg))})", "designs"))
+    fit = timed("fit", lambda: run.fit(phases("fit: validation designs", "designs")))
     optima = {}
     for algorithm in ALGORITHMS:
         say(f"CO with {algorithm.upper()} ({settings.co_evals} system evaluations)")
         optima[algorithm] = timed(f"co_{algorithm}", lambda: optimize_dir(
             study.path, algorithm, seed=co_seed, settings=settings, reused=reused, workers=workers,
-            progress=phases(co_phase(algorithm), "system evaluations")))
+            progress=phases(co_phase(algorithm), "evaluations")))
     say("all-at-once check (NSGA-II on objectives and all constraints)")
     aao = timed("all_at_once", lambda: all_at_once_dir(study.path, seed=co_seed, settings=settings, reused=reused))
     studies = {}

@@ -86,9 +86,8 @@ def design_index(target: float, robust: RobustSettings) -> tuple[float, float]:
 
 
 #: What each of the stage's Monte Carlos is, in its progress line.
-_MONTECARLOS = {"montecarlo_baseline": "Monte Carlo of the baseline",
-                "montecarlo_start": "Monte Carlo of the two-condition optimum",
-                "acceptance": "acceptance Monte Carlo on fresh landings"}
+_MONTECARLOS = {"montecarlo_baseline": "MC baseline", "montecarlo_start": "MC two-condition optimum",
+                "acceptance": "acceptance MC"}
 
 
 class RobustStage:
@@ -121,7 +120,7 @@ class RobustStage:
         out_dir = self.root / f"{prefix}_{digest(dict(design))[:8]}_seed{seed}"
         result = run_montecarlo(apply_design(self.cfg, design), samples, out_dir=out_dir, seed=seed,
                                 workers=self.workers, target=self.target,
-                                progress=self.phases(f"robust: {_MONTECARLOS.get(prefix, prefix)} (seed {seed})",
+                                progress=self.phases(f"{_MONTECARLOS.get(prefix, prefix)} (seed {seed})",
                                                      "landings"))
         self.count(prefix, result.evaluated)
         return result

@@ -279,12 +279,12 @@ def comparison(baseline, chosen) -> Comparison:
 
 def co_phase(algorithm: str) -> str:
     """The progress line of a CO."""
-    return f"CO with {algorithm.upper()}: system evaluations"
+    return f"CO {algorithm.upper()}"
 
 
 def verification_phase(algorithm: str) -> str:
     """The progress line of a verification."""
-    return f"verification of the {algorithm.upper()} optimum: candidates landed for real"
+    return f"verification {algorithm.upper()}"
 
 
 def optimize_study(doe_dir: str | Path, algorithm: str = "amga", *, seed: int = 1,
@@ -299,7 +299,7 @@ def optimize_study(doe_dir: str | Path, algorithm: str = "amga", *, seed: int = 
     cfg = StudyDir(doe_dir).config()
     if optimum is None:
         optimum = optimize_dir(doe_dir, algorithm, seed=seed, settings=settings, reused=reused,
-                               workers=workers, progress=phases(co_phase(algorithm), "system evaluations"))
+                               workers=workers, progress=phases(co_phase(algorithm), "evaluations"))
     verification = verify_dir(doe_dir, optimum, settings=settings, simulator=simulator, reused=reused,
                               progress=phases(verification_phase(algorithm), "candidates"))
     if baseline is None:
