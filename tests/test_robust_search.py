@@ -148,3 +148,48 @@ def test_an_edited_memo_row_is_landed_again(tmp_path):
     db.close()
     again = LandingMemo(tmp_path / "memo.sqlite")
     assert again.get("k") is None  # not trusted: the search lands it again
+
+
+M_REF = 6000.0
+A_REF = 7.2e-5
+
+
+def _two_variable_land(cfg, conditions):
+    """Closed-form landings of two design variables that pull against each other, and of the
+    vehicle's mass (so a perturbed mass moves every landing): a_max 30 (p0 / 3.5 MPa)^0.6
+    (A_ref / orifice_comp)^0.4 m/s^2, the stroke 0.1 (3.5 MPa / p0)^0.7 (orifice_comp /
+    A_ref)^0.3 (mass / 6000 kg) w m (w the load factor of :func:`_load`)."""
+    p0, area, mass = cfg.damper.p0, cfg.damper.orifice_comp, cfg.vehicle.mass
+    a = 30.0 * (p0 / P0_REF) ** 0.6 * (A_REF / area) ** 0.4
+    s = 0.1 * (P0_REF / p0) ** 0.7 * (area / A_REF) ** 0.3 * mass / M_REF
+    return [_record(a_max=a, s_max=s * _load(c), c_min=0.9, tilt_max_deg=1.0) for c in conditions]
+
+
+def test_a_1e9_perturbation_leaves_the_search_path_unchanged(reference_cfg):
+    """Stability (docs/robust.md): CMA-ES ranks, so a perturbation smaller than half the run's
+    tie_gap makes every choice the same; a 1e-9 relative change of the mass and of the start
+    gives the same design within 1e-6 (far inside the 1 % of a_max asked), with the same
+    evaluations, and the run's tie_gap is far above the change it caused in any value."""
+    cfg = with_overrides(reference_cfg, {"design_space": {"p0": [2.5e6, 5.0e6], "orifice_comp": [5.0e-5, 1.2e-4]}})
+    baseline = {"a_max": 30.0, "l_max": 4.0875, "s_max_cond1": 0.126, "s_max_cond2": 0.160, "c_min_cond2": 0.89}
+    settings = SearchSettings(landings=1000, tail=40, tail_set=80, max_evals=60, rounds=2, sigma=0.25)
+    p = 0.001
+    first = robust_search(cfg, design_vector(cfg), baseline, p, land=_two_variable_land, settings=settings)
+    nudged = with_overrides(cfg, {"vehicle.mass": cfg.vehicle.mass * (1 + 1e-9)})
+    start = {k: v * (1 + 1e-9) for k, v in design_vector(cfg).items()}
+    second = robust_search(nudged, start, baseline, p, land=_two_variable_land, settings=settings)
+    assert first.design is not None and second.design is not None
+    assert second.evaluation["a_max"] == pytest.approx(first.evaluation["a_max"], rel=1e-6)
+    for name, value in first.design.items():
+        assert second.design[name] == pytest.approx(value, rel=1e-6)
+    assert [r.evaluations for r in second.rounds] == [r.evaluations for r in first.rounds]
+    # the certificate: every value moved by far less than half the smallest gap a choice compared
+    moved = max(abs(a[0] - b[0]) for r1, r2 in zip(first.rounds, second.rounds)
+                for a, b in zip(r1.history, r2.history))
+    assert moved < 1e-6 < first.tie_gap / 2
+    # and the design is the one the constraint asks for: the quantile active, every landing safe
+    assert 0.0 <= first.evaluation["constraints"]["tail_quantile"] < 0.01
+    # COBYLA uses the values themselves, so it carries no such certificate (kept for comparison)
+    assert SearchSettings(method="cobyla").method == "cobyla"
+    with pytest.raises(RlvError, match="robust.method"):
+        SearchSettings(method="nelder-mead")

@@ -53,7 +53,7 @@ from .dispersion import DEFAULT_DURATION, as_conditions, sample_points
 from .verdict import REQUIREMENTS, failure_modes
 
 #: The search's version, in every cache key of its results: raise it with any change that moves them.
-SEARCH_VERSION = 2
+SEARCH_VERSION = 3
 #: The margin given to a landing that tipped, or whose run cannot be trusted: a full failure.
 FAILED_MARGIN = -1.0
 
@@ -72,6 +72,12 @@ def landing_margin(record: Mapping[str, Any], requirements) -> float:
         out = min(out, rule.margin(float(record[rule.response]), requirements) / max(abs(limit), 1e-12))
     return max(out, FAILED_MARGIN)
 
+
+#: The searches a round can run: a rank-based CMA-ES (:mod:`.cmaes`, the default) or COBYLA.
+METHODS = ("cma", "cobyla")
+#: The fitness CMA-ES ranks a design by: its objective when it meets every constraint, else this
+#: plus the sum of its constraints' violations (every feasible design ranks before every other).
+INFEASIBLE = 10.0
 
 #: The tail shapes :func:`tail_quantile` fits: a generalised Pareto by probability-weighted
 #: moments (the default), or an exponential (its shape 0: heavier than a bounded tail).
@@ -145,7 +151,7 @@ class SearchSettings:
     tail: int = 40
     tail_set: int = 80
     seed: int = 1
-    max_evals: int = 150
+    max_evals: int = 200
     restart_gain: float = 1e-3
     rounds: int = 2
     rhobeg: float = 0.1
@@ -153,6 +159,10 @@ class SearchSettings:
     length_weight: float = 0.05
     tail_fit: str = "gpd"
     settle_tolerance: float = 0.01
+    method: str = "cma"
+    sigma: float = 0.25
+    popsize: int = 0
+    cma_seed: int = 1
 
     def __post_init__(self):
         for name in ("landings", "tail", "max_evals", "rounds"):
@@ -172,6 +182,14 @@ class SearchSettings:
             raise RlvError(f"robust.restart_gain: must be in [0, 1), got {self.restart_gain!r}")
         if not 0.0 < self.settle_tolerance < 1.0:
             raise RlvError(f"robust.settle_tolerance: must be in (0, 1), got {self.settle_tolerance!r}")
+        if self.method not in METHODS:
+            raise RlvError(f"robust.method: expected one of {', '.join(METHODS)}, got {self.method!r}")
+        if not 0.0 < self.sigma <= 1.0:
+            raise RlvError(f"robust.sigma: must be in (0, 1], got {self.sigma!r}")
+        if isinstance(self.popsize, bool) or not isinstance(self.popsize, int) or self.popsize < 0 \
+                or self.popsize == 1:
+            raise RlvError(f"robust.popsize: must be 0 (the default 4 + 3 ln n) or a whole number >= 2, "
+                           f"got {self.popsize!r}")
         if not 0.0 <= self.length_weight <= 10.0:
             raise RlvError(f"robust.length_weight: must be in [0, 10], got {self.length_weight!r}")
 
@@ -281,8 +299,9 @@ class RobustProblem:
 
     def __init__(self, cfg: Config, lander: Lander, tail_conditions: list[dict], total: int, p: float,
                  baseline: Mapping[str, float], length_weight: float, tradeoff: TradeOff | None = None,
-                 tail_fit: str = "gpd", tail: int | None = None):
+                 tail_fit: str = "gpd", tail: int | None = None, lazy: bool = False):
         self.cfg, self.lander, self.tail_conditions, self.total, self.p = cfg, lander, tail_conditions, total, p
+        self.lazy = lazy  # a design breaking a two-condition requirement: its tail set is not landed
         self.tail_fit, self.tail = tail_fit, tail or len(tail_conditions)
         self.names = list(cfg.design_space)
         self.lower = np.array([cfg.design_space[n][0] for n in self.names])
@@ -319,13 +338,29 @@ class RobustProblem:
         if not geo.valid or not all(math.isfinite(v) for v in kinematics.values()):
             constraints = {"valid": -1.0, **{k: (v if math.isfinite(v) else -1.0) for k, v in kinematics.items()}}
             return Evaluation(z.tolist(), design, 10.0, constraints, math.inf, geo.l_max, FAILED_MARGIN)
-        records = self.lander(design, self.named + self.tail_conditions)
-        cond1, cond2, tail = records[0], records[1], records[2:]
+        a_max_of = lambda record: float(record["a_max"]) if record.get("a_max") is not None else math.inf  # noqa: E731
+        if self.lazy and min(kinematics.values()) < 0.0:  # no landing: ranked by the kinematics alone
+            return Evaluation(z.tolist(), design, 10.0, {"valid": 1.0, **kinematics, "tail_quantile": math.nan},
+                              math.inf, float(geo.l_max), math.nan)
+        if self.lazy:
+            cond1, cond2 = self.lander(design, self.named)
+            conditions = self._condition_constraints(cond1, cond2)
+            if min(conditions.values()) < 0.0:  # ranked by these violations alone (_fitness)
+                a_max = a_max_of(cond1)
+                objective = (a_max / base["a_max"] if math.isfinite(a_max) else 10.0) \
+                    + self.length_weight * geo.l_max / base["l_max"]
+                constraints = {"valid": 1.0, **kinematics, "tail_quantile": math.nan, **conditions}
+                return Evaluation(z.tolist(), design, float(objective), constraints, a_max, float(geo.l_max),
+                                  math.nan, {"cond1": cond1, "cond2": cond2})
+            tail = self.lander(design, self.tail_conditions)
+        else:
+            records = self.lander(design, self.named + self.tail_conditions)
+            cond1, cond2, tail = records[0], records[1], records[2:]
         margins = np.sort([landing_margin(r, req) for r in tail])[:self.tail]  # the design's own worst
         quantile = tail_quantile(margins, self.total, self.p, self.tail_fit)
         constraints = {"valid": 1.0, **kinematics, "tail_quantile": quantile,
                        **self._condition_constraints(cond1, cond2)}
-        a_max = float(cond1["a_max"]) if cond1.get("a_max") is not None else math.inf
+        a_max = a_max_of(cond1)
         objective = (a_max / base["a_max"] if math.isfinite(a_max) else 10.0) \
             + self.length_weight * geo.l_max / base["l_max"]
         return Evaluation(z.tolist(), design, float(objective), constraints, a_max, float(geo.l_max), quantile,
@@ -379,6 +414,7 @@ class SearchRound:
     evaluations: int
     message: str
     history: list[list[float]] = field(default_factory=list)  # [objective, a_max, quantile, feasible]
+    tie_gap: float = math.inf  # the smallest gap between two values any choice of the round compared
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -394,9 +430,28 @@ class SearchResult:
     evaluation: dict | None
     landings: int
     stop: str
+    tie_gap: float = math.inf  # the smallest over the rounds and the final choice (docs/robust.md)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+def _gap(values: Sequence[float]) -> float:
+    """The smallest gap between two of ``values`` (inf for fewer than two)."""
+    v = np.sort(np.asarray([x for x in values if math.isfinite(x)], float))
+    return float(np.min(np.diff(v))) if v.size > 1 else math.inf
+
+
+def _membership_gap(margins: np.ndarray, k: int) -> float:
+    """How far the k-th and (k+1)-th smallest margins are apart: the distance within which a
+    change could swap a touchdown into or out of the k worst (inf when both are the exact
+    :data:`FAILED_MARGIN`, which no small change moves)."""
+    if k >= margins.size:
+        return math.inf
+    m = np.sort(margins)
+    if m[k - 1] == m[k] == FAILED_MARGIN:
+        return math.inf
+    return float(m[k] - m[k - 1])
 
 
 def search_conditions(cfg: Config, settings: SearchSettings) -> list[dict]:
@@ -428,22 +483,35 @@ def robust_search(cfg: Config, start: Mapping[str, float], baseline: Mapping[str
             order = np.argsort(margins, kind="stable")
             tail = sorted(int(i) for i in order[:settings.tail_set])
             start_q = tail_quantile(margins[order[:settings.tail]], len(conditions), p, settings.tail_fit)
+            name = "CMA-ES" if settings.method == "cma" else "COBYLA"
             say(f"  search round {r}: start design's margin quantile {start_q:+.4f} on {len(conditions)} "
-                f"touchdowns ({int(np.sum(margins < 0))} fail); COBYLA on its {settings.tail_set} worst")
+                f"touchdowns ({int(np.sum(margins < 0))} fail); {name} on its {settings.tail_set} worst")
             problem = RobustProblem(cfg, lander, [conditions[i] for i in tail], len(conditions), p, baseline,
-                                    settings.length_weight, tradeoff, settings.tail_fit, settings.tail)
-            message = _cobyla(problem, problem.scaled(design), settings)
+                                    settings.length_weight, tradeoff, settings.tail_fit, settings.tail,
+                                    lazy=settings.method == "cma")
+            gap = _membership_gap(margins, settings.tail_set)
+            if settings.method == "cma":
+                message, cma_gap = _cma(problem, problem.scaled(design), settings, settings.sigma / 2 ** (r - 1), r,
+                                        say)
+                gap = min(gap, cma_gap)
+            else:
+                message = _cobyla(problem, problem.scaled(design), settings)
             best = problem.best()
             history = [[e.objective, e.a_max, e.quantile, float(e.feasible)] for e in problem.history]
             if best is None:
                 rounds.append(SearchRound(r, dict(design), start_q, tail, None, None, None, len(problem.history),
-                                          message, history))
+                                          message, history, gap))
                 stop = "no feasible design"
                 break
+            # the choice of the round's best among its feasible designs
+            feasible = sorted(e.objective for e in problem.history if e.feasible)
+            if len(feasible) > 1:
+                gap = min(gap, feasible[1] - feasible[0])
             full = _margins(lander, cfg, best.design, conditions)
             full_q = tail_quantile(np.sort(full)[:settings.tail], len(conditions), p, settings.tail_fit)
+            gap = min(gap, abs(full_q), abs(settings.settle_tolerance - full_q))  # the settling test
             rounds.append(SearchRound(r, dict(design), start_q, tail, best.to_dict(), full_q, int(np.sum(full < 0)),
-                                      len(problem.history), message, history))
+                                      len(problem.history), message, history, gap))
             say(f"  search round {r}: best a_max {best.a_max:.3f} m/s^2, L_max {best.l_max:.4f} m; its quantile "
                 f"{best.quantile:+.4f} on the tail set, {full_q:+.4f} on all ({int(np.sum(full < 0))} fail)")
             design = dict(best.design)
@@ -456,13 +524,51 @@ def robust_search(cfg: Config, start: Mapping[str, float], baseline: Mapping[str
     met = [x for x in rounds if x.best is not None and x.full_quantile is not None and x.full_quantile >= 0]
     if met:
         result_eval = min(met, key=lambda x: (x.best["objective"], x.round)).best
+    tie_gap = min([x.tie_gap for x in rounds] + [_gap([x.best["objective"] for x in met])])
     return SearchResult(rounds=rounds, design=None if result_eval is None else dict(result_eval["design"]),
-                        evaluation=result_eval, landings=lander.count, stop=stop)
+                        evaluation=result_eval, landings=lander.count, stop=stop, tie_gap=tie_gap)
 
 
 def _margins(lander: Lander, cfg: Config, design: Mapping[str, float], conditions: list[dict]) -> np.ndarray:
     records = lander(design, conditions)
     return np.array([landing_margin(r, cfg.requirements) for r in records])
+
+
+def _fitness(evaluation: Evaluation) -> float:
+    """What CMA-ES ranks, in three tiers (:data:`INFEASIBLE`): the objective of a feasible
+    design; INFEASIBLE plus the tail quantile's violation for a design that meets every other
+    constraint; 2 INFEASIBLE plus the sum of the other violations for the rest (whose tail set is
+    not landed: the two-condition requirements, the trade-off and the kinematics come first)."""
+    if evaluation.feasible:
+        return float(evaluation.objective)
+    others = sum(max(0.0, -v) for k, v in evaluation.constraints.items() if k != "tail_quantile")
+    if others > 0.0:
+        return 2 * INFEASIBLE + float(others)
+    return INFEASIBLE + max(0.0, -float(evaluation.constraints["tail_quantile"]))
+
+
+def _cma(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings, sigma: float, round_: int,
+         say: Callable[[str], None]) -> tuple[str, float]:
+    """The rank-based CMA-ES (:mod:`.cmaes`) from ``z0`` with step ``sigma`` in the scaled design
+    space, within ``max_evals`` designs (whole generations), its generator seeded by ``cma_seed``
+    and the round. Returns its message and the smallest gap between two fitness values it ranked."""
+    from . import cmaes
+
+    problem.evaluate(z0)  # the start, judged like every other design (it may be the best)
+
+    def fitness(points: np.ndarray) -> list[float]:
+        return [_fitness(problem.evaluate(z)) for z in points]
+
+    def progress(generation: int, best: float, step: float) -> None:
+        if generation % 5 == 0:
+            found = problem.best()
+            say(f"    generation {generation}: step {step:.3g}; best feasible a_max "
+                + (f"{found.a_max:.3f} m/s^2, L_max {found.l_max:.4f} m" if found else "none yet"))
+
+    popsize = settings.popsize or cmaes.default_popsize(len(z0))
+    result = cmaes.minimize(fitness, z0, sigma, max_evals=max(settings.max_evals - 1, 0),
+                            seed=settings.cma_seed * 1000 + round_, popsize=popsize, callback=progress)
+    return f"CMA-ES: {result.generations} generations of {popsize}, sigma {sigma:g}", result.tie_gap
 
 
 def _cobyla(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings) -> str:
