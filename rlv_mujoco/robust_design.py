@@ -14,9 +14,9 @@ real landings:
    for 4000 landings, power 0.8 and a 0.27 % target).
 2. The search (:mod:`rlv_mujoco.robust.search`) on real landings over one fixed set of dispersed
    touchdowns (common random numbers, ``search.seed``), the constraint the p_d-quantile of the
-   landing margin from a fitted exponential tail, COBYLA in rounds that refresh the tail set,
-   from each start (``starts``: the baseline, the config's own design, and the two-condition
-   optimum); the best design found over the starts.
+   landing margin from a fitted generalised Pareto tail, a rank-based CMA-ES in rounds that
+   refresh the tail set, from each start (``starts``: the config's own design, the baseline, by
+   default; "two-condition" adds the two-condition optimum); the best design found over the starts.
 3. ONE Monte Carlo of ``acceptance_samples`` landings of a seed the search never used
    (``acceptance_seed``) accepts or refuses it. A refused design is searched again from itself
    with p_d divided by ``tighten`` (at most ``tightenings`` times), each new design judged by its
@@ -25,10 +25,11 @@ real landings:
    final design and of the baseline, with its coefficient of variation, beside the plain Monte
    Carlos of the baseline and the two-condition optimum (``compare_samples``, ``compare_seed``).
 
-Why the answer does not hinge on one run's rounding (docs/robust.md): the constraint is smooth in
-the design (each landing's margin is, on fixed touchdowns), COBYLA is deterministic and stops at
-a trust radius of ``search.rhoend`` in the scaled design space, the start is the config's own
-design, and the final choice compares objectives, not a Pareto front's members.
+Why the answer does not hinge on one run's rounding (docs/robust.md): every choice of the search
+is a comparison (CMA-ES sees only the ranking of its fitness values), so a change of the inputs
+smaller than half the smallest gap any choice compared (``tie_gap`` in each search's result)
+makes every choice, and so the design, the same; the start is the config's own design
+(bit-identical on every machine, unlike a CO's optimum); the final choice compares objectives.
 
 Files, under DIR/robust/: ``search_<start>.json`` (each start's rounds) with its landing memo
 ``search_<start>.sqlite``, ``acceptance_*/``, ``montecarlo_baseline_*/``, ``montecarlo_start_*/``,
@@ -79,7 +80,7 @@ class RobustSettings:
     optimum's. The paper's trade-off is held when the config's [robust] asks for it."""
 
     search: SearchSettings = SearchSettings()
-    starts: tuple[str, ...] = ("baseline", "two-condition")
+    starts: tuple[str, ...] = ("baseline",)
     power: float = 0.8
     acceptance_samples: int = 4000
     acceptance_seed: int = 3
