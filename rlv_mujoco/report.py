@@ -922,7 +922,7 @@ def robust_lines(result) -> list[str]:
              f"Target: P(fail) <= {100 * result.target:g} % ([requirements] failure_probability_max), met "
              "when the one-sided 95 % Clopper-Pearson bound of real landings drawn from [dispersion] is at "
              f"or below it. The search holds the {100 * result.design_probability:.3g} % quantile of the landing "
-             f"margin >= 0 (an exponential tail fitted to each design's {search['tail']} worst of "
+             f"margin >= 0 (a generalised Pareto tail fitted to each design's {search['tail']} worst of "
              f"{search['landings']} common touchdowns, seed {search['seed']}), so that {acc['samples']} fresh "
              f"landings accept its design with probability {result.settings['power']:g} (docs/robust.md): "
              f"{STOPS[result.stop]}.", "", _robust_table(rows), ""]
@@ -938,9 +938,13 @@ def robust_lines(result) -> list[str]:
         lines += [f"The baseline's P(fail): {100 * base['p_fail']:.2f} % by plain Monte Carlo (95 % CI "
                   f"{100 * base['p_fail_low']:.2f}-{100 * base['p_fail_high']:.2f} %), "
                   f"{_estimate_text(base)} by subset simulation.", ""]
-    lines += ["The search's rounds (each: COBYLA on the start design's tail set; its best design's quantile on "
-              "the tail set and on all the common touchdowns):", "",
-              markdown_table(["start", "P(fail) held", "round", "start's quantile", "landing batches",
+    method = "COBYLA" if search.get("method") == "cobyla" else "CMA-ES"
+    tie = min((s.get("tie_gap") or math.inf for s in result.searches), default=math.inf)
+    lines += [f"The search's rounds (each: {method} on the start design's tail set; its best design's quantile on "
+              "the tail set and on all the common touchdowns"
+              + (f"; the smallest gap between two values any choice compared: {tie:.3g}" if math.isfinite(tie) else "")
+              + "):", "",
+              markdown_table(["start", "P(fail) held", "round", "start's quantile", "designs judged",
                               "best a_max (m/s²)", "best L_max (m)", "quantile on all", "failures on all"],
                              _search_rows(result)), "",
               f"![price of robustness]({ROBUST_FIGURES['price']})", ""]
