@@ -939,7 +939,7 @@ def robust_lines(result) -> list[str]:
                   f"{100 * base['p_fail_low']:.2f}-{100 * base['p_fail_high']:.2f} %), "
                   f"{_estimate_text(base)} by subset simulation.", ""]
     method = "COBYLA" if search.get("method") == "cobyla" else "CMA-ES"
-    tie = min((s.get("tie_gap") or math.inf for s in result.searches), default=math.inf)
+    tie = min((math.inf if s.get("tie_gap") is None else s["tie_gap"] for s in result.searches), default=math.inf)
     lines += [f"The search's rounds (each: {method} on the start design's tail set; its best design's quantile on "
               "the tail set and on all the common touchdowns"
               + (f"; the smallest gap between two values any choice compared: {tie:.3g}" if math.isfinite(tie) else "")
