@@ -547,6 +547,19 @@ def _fitness(evaluation: Evaluation) -> float:
     return INFEASIBLE + max(0.0, -float(evaluation.constraints["tail_quantile"]))
 
 
+def _tier_distance(evaluation: Evaluation) -> float:
+    """How far the design's constraint values are from moving it to another tier of
+    :func:`_fitness`: for a feasible design its least constraint; for one failing only the
+    quantile, the least of the others and the quantile's violation; for the rest, the largest
+    violation among the others (all of them must vanish to leave the tier)."""
+    values = {k: v for k, v in evaluation.constraints.items() if math.isfinite(v)}
+    others = [v for k, v in values.items() if k != "tail_quantile"]
+    if any(v < 0.0 for v in others):
+        return max(-v for v in others if v < 0.0)
+    tail = values.get("tail_quantile")
+    return min(others + ([abs(tail)] if tail is not None else []), default=math.inf)
+
+
 def _cma(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings, sigma: float, round_: int,
          say: Callable[[str], None]) -> tuple[str, float]:
     """The rank-based CMA-ES (:mod:`.cmaes`) from ``z0`` with step ``sigma`` in the scaled design
@@ -554,10 +567,15 @@ def _cma(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings, sigma
     and the round. Returns its message and the smallest gap between two fitness values it ranked."""
     from . import cmaes
 
-    problem.evaluate(z0)  # the start, judged like every other design (it may be the best)
+    first = problem.evaluate(z0)  # the start, judged like every other design (it may be the best)
+    # how far a design's constraints are from changing its tier (_fitness): a value moved by less
+    # cannot change its rank through its tier; the start counts only when it can be chosen
+    tiers = [_tier_distance(first)] if first.feasible else []
 
     def fitness(points: np.ndarray) -> list[float]:
-        return [_fitness(problem.evaluate(z)) for z in points]
+        evaluations = [problem.evaluate(z) for z in points]
+        tiers.extend(_tier_distance(e) for e in evaluations)
+        return [_fitness(e) for e in evaluations]
 
     def progress(generation: int, best: float, step: float) -> None:
         if generation % 5 == 0:
@@ -568,7 +586,8 @@ def _cma(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings, sigma
     popsize = settings.popsize or cmaes.default_popsize(len(z0))
     result = cmaes.minimize(fitness, z0, sigma, max_evals=max(settings.max_evals - 1, 0),
                             seed=settings.cma_seed * 1000 + round_, popsize=popsize, callback=progress)
-    return f"CMA-ES: {result.generations} generations of {popsize}, sigma {sigma:g}", result.tie_gap
+    return (f"CMA-ES: {result.generations} generations of {popsize}, sigma {sigma:g}",
+            min([result.tie_gap] + [2.0 * d for d in tiers]))
 
 
 def _cobyla(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings) -> str:
