@@ -40,3 +40,19 @@ def test_only_the_ranking_of_the_fitness_counts():
     other = minimize(_ellipsoid, np.full(5, 0.7), 0.2, max_evals=300, seed=5)
     assert not np.array_equal(other.x, plain.x)
     assert other.x == pytest.approx(plain.x, abs=0.05)
+
+
+def test_a_start_moved_by_1e9_stays_1e9_apart_on_a_constrained_problem():
+    # a jump in the fitness (a constraint) and an isotropic first covariance: with candidates drawn
+    # from C's eigenvectors, a 1e-9 change turned them by a finite angle after the first update
+    # (0.06 apart in the end); from its Cholesky factor they stay 1e-9 apart
+    target = np.array([0.2, 0.9, 0.4, 0.6, 0.1, 0.5, 0.8])
+
+    def fitness(points):
+        points = np.atleast_2d(points)
+        return np.sum((points - target) ** 2, axis=1) + 3.0 * (points[:, 0] > 0.5)
+
+    start = np.array([0.41, 0.58, 0.5, 0.5, 0.6, 0.4, 0.31])
+    first = minimize(fitness, start, 0.25, max_evals=199, seed=1001)
+    moved = minimize(fitness, start * (1 + 1e-9), 0.25, max_evals=199, seed=1001)
+    assert np.max(np.abs(first.x - moved.x)) < 1e-8 and first.tie_gap > 1e-6

@@ -13,6 +13,13 @@ candidates differ only by what their starts differ by: a 1e-9 change of the inpu
 the search elsewhere unless it reorders two values closer than that. :func:`minimize` returns
 the smallest such gap it met (``tie_gap``), so every run carries its own certificate.
 
+Candidates are drawn as m + sigma A z with A the Cholesky factor of the covariance C, not as
+Hansen's B D z from C's eigenvectors: the two have the same distribution, but eigenvectors jump
+where eigenvalues come close (a covariance near the first generation's identity), so a 1e-9
+change of C could turn B, and every later candidate, by a finite angle (measured: 0.06 in the
+scaled space after 22 generations from a start moved by 1e-9); the Cholesky factor and C^-1/2
+are continuous in C.
+
 Bounds: the box [0, 1]^n. A candidate drawn outside is projected into the box and the strategy
 learns from the projected candidate (repair by projection): the new mean is a weighted average
 of candidates in the box, so it stays there, and no penalty value is added to the fitness (which
@@ -69,12 +76,12 @@ def minimize(fitness: Callable[[np.ndarray], Sequence[float]], x0: Sequence[floa
     rng = np.random.default_rng(seed)
     mean, step = x0.copy(), float(sigma)
     pc, ps = np.zeros(n), np.zeros(n)
-    B, D, C = np.eye(n), np.ones(n), np.eye(n)
+    C, A, inv_sqrt = np.eye(n), np.eye(n), np.eye(n)
     best_x, best_f, tie_gap, evals, generation = x0.copy(), math.inf, math.inf, 0, 0
     while evals + lam <= max_evals:
         generation += 1
         z = rng.standard_normal((lam, n))
-        y = z @ (B * D).T  # B diag(D) z
+        y = z @ A.T  # A z with C = A A^T (Cholesky: continuous in C, unlike eigenvectors)
         inside = np.clip(mean + step * y, 0.0, 1.0)  # repaired into the box, and learnt from as repaired
         y = (inside - mean) / step
         values = np.asarray(fitness(inside), float)
@@ -93,7 +100,6 @@ def minimize(fitness: Callable[[np.ndarray], Sequence[float]], x0: Sequence[floa
         y_sel = y[order[:mu]]
         y_w = weights @ y_sel
         mean = mean + step * y_w
-        inv_sqrt = B @ np.diag(1 / D) @ B.T
         ps = (1 - cs) * ps + math.sqrt(cs * (2 - cs) * mueff) * (inv_sqrt @ y_w)
         norm_ps = float(np.linalg.norm(ps))
         hsig = norm_ps / math.sqrt(1 - (1 - cs) ** (2 * generation)) / chi_n < 1.4 + 2 / (n + 1)
@@ -103,7 +109,9 @@ def minimize(fitness: Callable[[np.ndarray], Sequence[float]], x0: Sequence[floa
         step *= math.exp((cs / damps) * (norm_ps / chi_n - 1))
         C = np.triu(C) + np.triu(C, 1).T
         eigenvalues, B = np.linalg.eigh(C)
-        D = np.sqrt(np.maximum(eigenvalues, 1e-20))
+        eigenvalues = np.maximum(eigenvalues, 1e-20)
+        inv_sqrt = (B / np.sqrt(eigenvalues)) @ B.T  # C^-1/2, a matrix function: continuous in C
+        A = np.linalg.cholesky((B * eigenvalues) @ B.T + 1e-20 * np.eye(n))
         if callback is not None:
             callback(generation, best_f, step)
     return CMAResult(best_x, best_f, generation, evals, tie_gap)

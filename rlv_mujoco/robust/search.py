@@ -151,7 +151,7 @@ class SearchSettings:
     tail: int = 40
     tail_set: int = 80
     seed: int = 1
-    max_evals: int = 200
+    max_evals: int = 150
     restart_gain: float = 1e-3
     rounds: int = 2
     rhobeg: float = 0.1
