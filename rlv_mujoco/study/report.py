@@ -372,9 +372,13 @@ def robust_lines(result: RobustStudy) -> list[str]:
         lines += [f"The baseline's P(fail): {100 * base['p_fail']:.2f} % by plain Monte Carlo (95 % CI "
                   f"{100 * base['p_fail_low']:.2f}-{100 * base['p_fail_high']:.2f} %), "
                   f"{_estimate_text(base)} by subset simulation.", ""]
-    lines += ["The search's rounds (each: COBYLA on the start design's tail set; its best design's quantile on "
-              "the tail set and on all the common touchdowns):", "",
-              markdown_table(["start", "P(fail) held", "round", "start's quantile", "landing batches",
+    method = "COBYLA" if search.get("method") == "cobyla" else "CMA-ES"
+    tie = min((math.inf if s.get("tie_gap") is None else s["tie_gap"] for s in result.searches), default=math.inf)
+    lines += [f"The search's rounds (each: {method} on the start design's tail set; its best design's quantile on "
+              "the tail set and on all the common touchdowns"
+              + (f"; the smallest gap between two values any choice compared: {tie:.3g}" if math.isfinite(tie) else "")
+              + "):", "",
+              markdown_table(["start", "P(fail) held", "round", "start's quantile", "designs judged",
                               "best a_max (m/s²)", "best L_max (m)", "quantile on all", "failures on all"],
                              _search_rows(result)), "",
               f"![price of robustness]({ROBUST_FIGURES['price']})", ""]

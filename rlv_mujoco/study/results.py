@@ -448,7 +448,7 @@ class RobustSettings:
     optimum's. The paper's trade-off is held when the config's [robust] asks for it."""
 
     search: SearchSettings = SearchSettings()
-    starts: tuple[str, ...] = ("baseline", "two-condition")
+    starts: tuple[str, ...] = ("baseline",)
     power: float = 0.8
     acceptance_samples: int = 4000
     acceptance_seed: int = 3
