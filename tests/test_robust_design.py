@@ -35,14 +35,18 @@ def test_the_search_judges_designs_on_its_common_touchdowns(robust_study, refere
     result = StudyDir(out).read(ROBUST_SUMMARY, RobustStudy)
     # 200 acceptance landings cannot show 0.27 %: the quick stage holds the target itself
     assert result.design_probability == pytest.approx(0.0027)
-    (search,) = result.searches
-    assert search["start"] == "baseline" and search["rounds"]
-    first = search["rounds"][0]
-    assert first["start"] == payload["robust"]["baseline"]["design"]
-    assert len(first["tail"]) == ROBUST_QUICK.search.tail_set and max(first["tail"]) < ROBUST_QUICK.search.landings
-    if search["evaluation"] is not None:  # its design holds every requirement on the touchdowns it saw
-        assert all(v >= 0 for v in search["evaluation"]["constraints"].values())
-        assert result.final.design == search["evaluation"]["design"]
+    (search,) = result.searches  # typed, as the stage passed them: StartSearch, SearchResult, SearchRound
+    assert search.start == "baseline" and search.result.rounds
+    first = search.result.rounds[0]
+    assert first.start == payload["robust"]["baseline"]["design"]
+    assert len(first.tail) == ROBUST_QUICK.search.tail_set and max(first.tail) < ROBUST_QUICK.search.landings
+    evaluation = search.result.evaluation
+    if evaluation is not None:  # its design holds every requirement on the touchdowns it saw
+        assert all(v >= 0 for v in evaluation.constraints.values())
+        assert result.final.design == evaluation.design
+    # robust.json lists each search flat, as --json prints it, and reads back to the same objects
+    assert payload["robust"]["searches"][0]["rounds"][0]["tail"] == first.tail
+    assert RobustStudy.from_dict(result.to_dict()).searches == result.searches
     assert (out / "robust" / "search_baseline.json").is_file() and (out / "robust" / "search_baseline.sqlite").is_file()
 
 

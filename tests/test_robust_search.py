@@ -109,16 +109,20 @@ def test_the_search_finds_the_least_p0_whose_stroke_quantile_holds(reference_cfg
     p = 0.001
     baseline = {"a_max": 30.0, "l_max": 4.0875, "s_max_cond1": 0.126, "s_max_cond2": 0.160, "c_min_cond2": 0.89}
     settings = SearchSettings(landings=2000, tail=60, tail_set=120, max_evals=60, rounds=3, rhobeg=0.1, rhoend=1e-4)
+    counted = []
     result = robust_search(cfg, design_vector(cfg), baseline, p, land=_closed_form_land, settings=settings,
-                           memo=tmp_path / "memo.sqlite")
+                           memo=tmp_path / "memo.sqlite", progress=lambda done, total: counted.append((done, total)))
     assert result.stop == "converged" and result.design is not None
+    # progress: the landings made, rising to the search's own count, of the rounds' budget
+    planned = settings.rounds * (2 * settings.landings + settings.max_evals * (settings.tail_set + 2))
+    assert counted[-1] == (result.landings, planned) and all(b[0] > a[0] for a, b in zip(counted, counted[1:]))
     exact = _exact_p0(cfg, p)
     # the fitted tail of 60 of 2000 landings: within 3 % of the exact quantile's p0
     assert result.design["p0"] == pytest.approx(exact, rel=0.03)
     evaluation = result.evaluation
-    assert evaluation["a_max"] == pytest.approx(30.0 * result.design["p0"] / P0_REF)
-    assert evaluation["constraints"]["tail_quantile"] >= 0.0
-    assert evaluation["constraints"]["tail_quantile"] < 0.01  # the constraint is active at the optimum
+    assert evaluation.a_max == pytest.approx(30.0 * result.design["p0"] / P0_REF)
+    assert evaluation.constraints["tail_quantile"] >= 0.0
+    assert evaluation.constraints["tail_quantile"] < 0.01  # the constraint is active at the optimum
 
     # a rerun replays every landing from the memo: none is made again, the same design
     calls = _closed_form_land.calls
@@ -130,7 +134,7 @@ def test_the_search_finds_the_least_p0_whose_stroke_quantile_holds(reference_cfg
     nudged = with_overrides(cfg, {"vehicle.mass": cfg.vehicle.mass * (1 + 1e-9)})
     start = {k: v * (1 + 1e-9) for k, v in design_vector(cfg).items()}
     moved = robust_search(nudged, start, baseline, p, land=_closed_form_land, settings=settings)
-    assert moved.evaluation["a_max"] == pytest.approx(evaluation["a_max"], rel=0.01)
+    assert moved.evaluation.a_max == pytest.approx(evaluation.a_max, rel=0.01)
 
 
 def test_an_edited_memo_row_is_landed_again(tmp_path):
@@ -179,7 +183,7 @@ def test_a_1e9_perturbation_leaves_the_search_path_unchanged(reference_cfg):
     start = {k: v * (1 + 1e-9) for k, v in design_vector(cfg).items()}
     second = robust_search(nudged, start, baseline, p, land=_two_variable_land, settings=settings)
     assert first.design is not None and second.design is not None
-    assert second.evaluation["a_max"] == pytest.approx(first.evaluation["a_max"], rel=1e-6)
+    assert second.evaluation.a_max == pytest.approx(first.evaluation.a_max, rel=1e-6)
     for name, value in first.design.items():
         assert second.design[name] == pytest.approx(value, rel=1e-6)
     assert [r.evaluations for r in second.rounds] == [r.evaluations for r in first.rounds]
@@ -188,7 +192,7 @@ def test_a_1e9_perturbation_leaves_the_search_path_unchanged(reference_cfg):
                 for a, b in zip(r1.history, r2.history))
     assert moved < 1e-6 < first.tie_gap / 2
     # and the design is the one the constraint asks for: the quantile active, every landing safe
-    assert 0.0 <= first.evaluation["constraints"]["tail_quantile"] < 0.01
+    assert 0.0 <= first.evaluation.constraints["tail_quantile"] < 0.01
     # COBYLA uses the values themselves, so it carries no such certificate (kept for comparison)
     assert SearchSettings(method="cobyla").method == "cobyla"
     with pytest.raises(RlvError, match="robust.method"):

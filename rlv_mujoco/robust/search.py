@@ -229,6 +229,10 @@ class Evaluation:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "Evaluation":
+        return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data})
+
 
 def _digest(value: Any) -> str:
     return hashlib.sha256(json.dumps(value, sort_keys=True, default=float).encode()).hexdigest()[:16]
@@ -279,9 +283,11 @@ def _kept(record: Mapping[str, Any]) -> dict:
 class Lander:
     """Lands designs in condition dicts through ``land(cfg, conditions) -> records``, memoised."""
 
-    def __init__(self, cfg: Config, land: Callable[[Config, list[dict]], list[dict]], memo: LandingMemo):
+    def __init__(self, cfg: Config, land: Callable[[Config, list[dict]], list[dict]], memo: LandingMemo,
+                 progress: Callable[[int, int], None] | None = None, planned: int = 0):
         self.cfg, self.land, self.memo = cfg, land, memo
         self.count = 0  # landings actually made (not replayed)
+        self.progress, self.planned = progress, planned  # progress(landings made, at most planned)
 
     def __call__(self, design: Mapping[str, float], conditions: list[dict]) -> list[dict]:
         key = _digest({"version": SEARCH_VERSION, "config": self.cfg.digest(), "design": dict(design),
@@ -292,6 +298,8 @@ class Lander:
         records = [_kept(r) for r in self.land(apply_design(self.cfg, design), conditions)]
         self.count += len(records)
         self.memo.put(key, records)
+        if self.progress is not None:
+            self.progress(self.count, max(self.count, self.planned))
         return records
 
 
@@ -409,7 +417,7 @@ class SearchRound:
     start: dict[str, float]
     start_quantile: float
     tail: list[int]
-    best: dict | None
+    best: Evaluation | None
     full_quantile: float | None
     full_failures: int | None
     evaluations: int
@@ -420,6 +428,12 @@ class SearchRound:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "SearchRound":
+        values = {f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data}
+        values["best"] = None if data.get("best") is None else Evaluation.from_dict(data["best"])
+        return cls(**values)
+
 
 @dataclass
 class SearchResult:
@@ -428,13 +442,20 @@ class SearchResult:
 
     rounds: list[SearchRound]
     design: dict[str, float] | None
-    evaluation: dict | None
+    evaluation: Evaluation | None
     landings: int
     stop: str
     tie_gap: float = math.inf  # the smallest over the rounds and the final choice (docs/robust.md)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "SearchResult":
+        values = {f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data}
+        values["rounds"] = [SearchRound.from_dict(r) for r in data["rounds"]]
+        values["evaluation"] = None if data.get("evaluation") is None else Evaluation.from_dict(data["evaluation"])
+        return cls(**values)
 
 
 def _gap(values: Sequence[float]) -> float:
@@ -467,15 +488,19 @@ def search_conditions(cfg: Config, settings: SearchSettings) -> list[dict]:
 def robust_search(cfg: Config, start: Mapping[str, float], baseline: Mapping[str, float], p: float, *,
                   land: Callable[[Config, list[dict]], list[dict]], settings: SearchSettings = SearchSettings(),
                   tradeoff: TradeOff | None = None, memo: str | Path | None = None,
-                  log: Callable[[str], None] | None = None) -> SearchResult:
+                  log: Callable[[str], None] | None = None,
+                  progress: Callable[[int, int], None] | None = None) -> SearchResult:
     """The search (module docstring) from ``start``: ``baseline`` holds the baseline's a_max
     (cond1), l_max, and for ``tradeoff`` s_max_cond1, s_max_cond2 and c_min_cond2; ``p`` is the
     design probability; ``land(cfg, conditions)`` lands one design's batch (e.g.
-    :func:`~.montecarlo.land_conditions` on a pool)."""
+    :func:`~.montecarlo.land_conditions` on a pool). ``progress(done, total)`` counts the landings
+    made, of at most the rounds' budget (each round: the start and its best on every touchdown,
+    ``max_evals`` designs on the tail set and the two conditions)."""
     say = log or (lambda message: None)
     conditions = search_conditions(cfg, settings)
     store = LandingMemo(memo)
-    lander = Lander(cfg, land, store)
+    planned = settings.rounds * (2 * settings.landings + settings.max_evals * (settings.tail_set + 2))
+    lander = Lander(cfg, land, store, progress, planned)
     rounds: list[SearchRound] = []
     design, result_eval, stop = dict(start), None, "rounds used up"
     try:
@@ -511,7 +536,7 @@ def robust_search(cfg: Config, start: Mapping[str, float], baseline: Mapping[str
             full = _margins(lander, cfg, best.design, conditions)
             full_q = tail_quantile(np.sort(full)[:settings.tail], len(conditions), p, settings.tail_fit)
             gap = min(gap, abs(full_q), abs(settings.settle_tolerance - full_q))  # the settling test
-            rounds.append(SearchRound(r, dict(design), start_q, tail, best.to_dict(), full_q, int(np.sum(full < 0)),
+            rounds.append(SearchRound(r, dict(design), start_q, tail, best, full_q, int(np.sum(full < 0)),
                                       len(problem.history), message, history, gap))
             say(f"  search round {r}: best a_max {best.a_max:.3f} m/s^2, L_max {best.l_max:.4f} m; its quantile "
                 f"{best.quantile:+.4f} on the tail set, {full_q:+.4f} on all ({int(np.sum(full < 0))} fail)")
@@ -524,9 +549,9 @@ def robust_search(cfg: Config, start: Mapping[str, float], baseline: Mapping[str
     # the best design of any round whose own quantile on all the touchdowns met the requirement
     met = [x for x in rounds if x.best is not None and x.full_quantile is not None and x.full_quantile >= 0]
     if met:
-        result_eval = min(met, key=lambda x: (x.best["objective"], x.round)).best
-    tie_gap = min([x.tie_gap for x in rounds] + [_gap([x.best["objective"] for x in met])])
-    return SearchResult(rounds=rounds, design=None if result_eval is None else dict(result_eval["design"]),
+        result_eval = min(met, key=lambda x: (x.best.objective, x.round)).best
+    tie_gap = min([x.tie_gap for x in rounds] + [_gap([x.best.objective for x in met])])
+    return SearchResult(rounds=rounds, design=None if result_eval is None else dict(result_eval.design),
                         evaluation=result_eval, landings=lander.count, stop=stop, tie_gap=tie_gap)
 
 

@@ -332,14 +332,14 @@ def _robust_table(rows: Sequence[Mapping]) -> str:
 def _search_rows(result: RobustStudy) -> list[list[str]]:
     rows = []
     for search in result.searches:
-        for rnd in search["rounds"]:
-            best = rnd["best"]
-            rows.append([search["start"], f"{100 * search['p_design']:.3g} %", str(rnd["round"]),
-                         f"{rnd['start_quantile']:+.4f}", str(rnd["evaluations"]),
-                         "-" if best is None else _fmt(best["a_max"]),
-                         "-" if best is None else _fmt(best["l_max"]),
-                         "-" if rnd["full_quantile"] is None else f"{rnd['full_quantile']:+.4f}",
-                         "-" if rnd["full_failures"] is None else str(rnd["full_failures"])])
+        for rnd in search.result.rounds:
+            best = rnd.best
+            rows.append([search.start, f"{100 * search.p_design:.3g} %", str(rnd.round),
+                         f"{rnd.start_quantile:+.4f}", str(rnd.evaluations),
+                         "-" if best is None else _fmt(best.a_max),
+                         "-" if best is None else _fmt(best.l_max),
+                         "-" if rnd.full_quantile is None else f"{rnd.full_quantile:+.4f}",
+                         "-" if rnd.full_failures is None else str(rnd.full_failures)])
     return rows
 
 
@@ -373,7 +373,7 @@ def robust_lines(result: RobustStudy) -> list[str]:
                   f"{100 * base['p_fail_low']:.2f}-{100 * base['p_fail_high']:.2f} %), "
                   f"{_estimate_text(base)} by subset simulation.", ""]
     method = "COBYLA" if search.get("method") == "cobyla" else "CMA-ES"
-    tie = min((math.inf if s.get("tie_gap") is None else s["tie_gap"] for s in result.searches), default=math.inf)
+    tie = min((math.inf if s.result.tie_gap is None else s.result.tie_gap for s in result.searches), default=math.inf)
     lines += [f"The search's rounds (each: {method} on the start design's tail set; its best design's quantile on "
               "the tail set and on all the common touchdowns"
               + (f"; the smallest gap between two values any choice compared: {tie:.3g}" if math.isfinite(tie) else "")
@@ -420,17 +420,17 @@ def price_points(result: RobustStudy) -> list[dict]:
                                 "two-condition optimum", "two-condition"))
     total = int(result.settings["search"]["landings"])
     for search in result.searches:
-        for rnd in search["rounds"]:
-            if rnd["best"] is None or rnd["full_failures"] is None:
+        for rnd in search.result.rounds:
+            if rnd.best is None or rnd.full_failures is None:
                 continue
-            k = int(rnd["full_failures"])
+            k = int(rnd.full_failures)
             low, high = clopper_pearson(k, total)
-            points.append({"kind": "mc", "a_max": rnd["best"]["a_max"], "p": k / total if k else None, "low": low,
+            points.append({"kind": "mc", "a_max": rnd.best.a_max, "p": k / total if k else None, "low": low,
                            "high": high if k else upper_bound(0, total), "group": "search",
-                           "legend": "search rounds (on its common touchdowns)", "text": f"r{rnd['round']}"})
+                           "legend": "search rounds (on its common touchdowns)", "text": f"r{rnd.round}"})
     for attempt in result.attempts:
         accepted = attempt.acceptance["meets_target"]
-        points.append(_mc_point(attempt.acceptance, attempt.evaluation["a_max"], "accepted" if accepted else "refused",
+        points.append(_mc_point(attempt.acceptance, attempt.evaluation.a_max, "accepted" if accepted else "refused",
                                 "acceptance (fresh landings)" if accepted else "refused (fresh landings)"))
     points.append(_subset_point(result.final.estimate, result.final.landings["cond1"]["a_max"],
                                 "accepted" if result.accepted else "refused", "final design, subset simulation"))

@@ -35,7 +35,7 @@ from ..errors import RlvError
 from ..numeric import digest, jsonable
 from ..optim.co import CoHistory
 from ..optim.landing_problem import Candidate, Check
-from ..robust.search import SearchSettings
+from ..robust.search import Evaluation, SearchResult, SearchSettings
 
 __all__ = [
     "BASELINE", "DOE", "DOE_CSV", "SURROGATES", "FIT", "FIT_FIGURE", "VALIDATION", "ALL_AT_ONCE",
@@ -45,7 +45,7 @@ __all__ = [
     "Settings", "FULL", "QUICK", "StepResult", "Baseline", "Stability", "Optimum", "AllAtOnce", "Check",
     "Candidate", "Verification", "Comparison", "OptimizeStudy", "DoeSummary", "FitSummary", "ReproduceSummary",
     "RobustSettings", "ROBUST_FULL", "ROBUST_QUICK", "STARTS", "DesignSummary", "SearchStep", "SubsetStep",
-    "Attempt", "RobustStudy", "STOPS", "ROBUST_DIR", "ROBUST_SUMMARY", "DESIGN_FILE", "content_digest",
+    "Attempt", "StartSearch", "RobustStudy", "STOPS", "ROBUST_DIR", "ROBUST_SUMMARY", "DESIGN_FILE", "content_digest",
 ]
 
 
@@ -523,12 +523,41 @@ class DesignSummary:
 
 @dataclass
 class SearchStep(StepResult):
-    """One start's search (DIR/robust/search_<start>.json): :class:`~rlv_mujoco.robust.search.
-    SearchResult` as a dict, the start's label and the design probability it held."""
+    """One start's search (DIR/robust/search_<start>.json): the start's label, the design
+    probability it held and its :class:`~rlv_mujoco.robust.search.SearchResult`."""
 
     start: str
     p_design: float
-    result: dict
+    result: SearchResult
+
+    def content(self) -> dict:
+        out = super().content()
+        out["result"] = self.result.to_dict()
+        return out
+
+    @classmethod
+    def _fields(cls, data: Mapping) -> dict:
+        out = super()._fields(data)
+        out["result"] = SearchResult.from_dict(data["result"])
+        return out
+
+
+@dataclass
+class StartSearch:
+    """A search of the stage as robust.json lists it: its start, the design probability held and
+    the search's result (its keys flattened beside them in the JSON)."""
+
+    start: str
+    p_design: float
+    result: SearchResult
+
+    def to_dict(self) -> dict:
+        return jsonable({"start": self.start, "p_design": self.p_design, **self.result.to_dict()})
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "StartSearch":
+        return cls(start=data["start"], p_design=data["p_design"],
+                   result=SearchResult.from_dict({k: v for k, v in data.items() if k not in ("start", "p_design")}))
 
 
 @dataclass
@@ -546,11 +575,18 @@ class Attempt:
 
     p_design: float
     start: str
-    evaluation: dict | None
-    acceptance: dict | None
+    evaluation: Evaluation | None
+    acceptance: dict | None  # the acceptance Monte Carlo's summary (MonteCarloResult.to_dict, no landings)
 
     def to_dict(self) -> dict:
         return jsonable(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "Attempt":
+        evaluation = data.get("evaluation")
+        return cls(p_design=data["p_design"], start=data["start"],
+                   evaluation=None if evaluation is None else Evaluation.from_dict(evaluation),
+                   acceptance=data.get("acceptance"))
 
 
 @dataclass
@@ -565,7 +601,7 @@ class RobustStudy(StepResult):
     design_probability: float
     baseline: DesignSummary
     start: DesignSummary
-    searches: list[dict]
+    searches: list[StartSearch]
     attempts: list[Attempt]
     stop: str
     final: DesignSummary
@@ -585,6 +621,7 @@ class RobustStudy(StepResult):
         for name in ("baseline", "start", "final"):
             out[name] = getattr(self, name).to_dict()
         out["attempts"] = [a.to_dict() for a in self.attempts]
+        out["searches"] = [s.to_dict() for s in self.searches]
         return out
 
     @classmethod
@@ -592,7 +629,8 @@ class RobustStudy(StepResult):
         out = super()._fields(data)
         for name in ("baseline", "start", "final"):
             out[name] = DesignSummary.from_dict(data[name])
-        out["attempts"] = [Attempt(**a) for a in data["attempts"]]
+        out["attempts"] = [Attempt.from_dict(a) for a in data["attempts"]]
+        out["searches"] = [StartSearch.from_dict(s) for s in data["searches"]]
         return out
 
 

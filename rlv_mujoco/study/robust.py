@@ -60,12 +60,12 @@ from ..parallel import check_workers, default_workers, process_pool
 from ..progress import Phases, no_phases
 from ..robust import MonteCarloResult, land_conditions, run_montecarlo
 from ..robust.rare import RARE_VERSION, design_failure_probability
-from ..robust.search import SEARCH_VERSION, TradeOff, robust_search
+from ..robust.search import SEARCH_VERSION, Evaluation, TradeOff, robust_search
 from ..robust.stats import acceptance_count, design_probability
 from .directory import StudyDir, digest
 from .results import (
     DESIGN_FILE, ROBUST_DIR, ROBUST_FULL, ROBUST_SUMMARY, STAGE_VERSION, STOPS, Attempt, DesignSummary,
-    OptimizeStudy, RobustSettings, RobustStudy, SearchStep, Settings, SubsetStep,
+    OptimizeStudy, RobustSettings, RobustStudy, SearchStep, Settings, StartSearch, SubsetStep,
 )
 from .steps import optimize_study
 
@@ -157,9 +157,10 @@ class RobustStage:
         def compute() -> SearchStep:
             self.say(f"robust search from the {name} design, holding P(fail) {100 * p:.3g} %")
             result = robust_search(self.cfg, design, baseline, p, land=self.land, settings=self.robust.search,
-                                   tradeoff=tradeoff, memo=self.root / f"search_{label}.sqlite", log=self.say)
+                                   tradeoff=tradeoff, memo=self.root / f"search_{label}.sqlite", log=self.say,
+                                   progress=self.phases(f"search from {name} (P(fail) {100 * p:.3g} %)", "landings"))
             self.count("search", result.landings)
-            return SearchStep(start=name, p_design=p, result=result.to_dict())
+            return SearchStep(start=name, p_design=p, result=result)
 
         return self.study.cached(f"{ROBUST_DIR}/search_{label}.json", SearchStep, inputs, compute)
 
@@ -195,7 +196,7 @@ class RobustStage:
                 "montecarlo_start", start.chosen.design, self.robust.compare_samples, self.robust.compare_seed)
             attempts, searches, stop, final = self.attempts(start, baseline)
             if attempts:
-                final_design, accepted = dict(final["design"]), attempts[-1].acceptance
+                final_design, accepted = dict(final.design), attempts[-1].acceptance
             else:  # no design: the baseline is the final one, judged by the same rule
                 final_design = design_vector(self.cfg)
                 accepted = self.montecarlo("acceptance", final_design, self.robust.acceptance_samples,
@@ -214,10 +215,12 @@ class RobustStage:
             start=_summary(f"two-condition {label} optimum", start, start_mc),
             searches=searches, attempts=attempts, stop=stop,
             final=DesignSummary(final_label, final_design, accepted, geo,
-                                dict((final or {}).get("landings") or base.landings), final_estimate),
+                                dict((final.landings if final is not None else None) or base.landings),
+                                final_estimate),
             landings=dict(self.landings), wall_time=time.perf_counter() - began)
 
-    def attempts(self, start: OptimizeStudy, baseline: Mapping[str, float]):
+    def attempts(self, start: OptimizeStudy, baseline: Mapping[str, float]
+                 ) -> tuple[list[Attempt], list[StartSearch], str, Evaluation | None]:
         """Search, accept or tighten (module docstring, steps 2-3): the attempts, every search,
         why it stopped and the final design's evaluation (None: no design)."""
         p, designs = self._p_design, self.starts(start)
@@ -226,20 +229,20 @@ class RobustStage:
             found = []
             for name, design in designs.items():
                 step = self.search(name, design, baseline, p)
-                searches.append({"start": name, "p_design": p, **step.result})
-                if step.result["evaluation"] is not None:
-                    found.append((step.result["evaluation"]["objective"], name, step.result["evaluation"]))
+                searches.append(StartSearch(start=name, p_design=p, result=step.result))
+                if step.result.evaluation is not None:
+                    found.append((step.result.evaluation.objective, name, step.result.evaluation))
             if not found:
                 return attempts, searches, "no design", best
             _, name, best = min(found, key=lambda t: (t[0], t[1]))
             seed = self.robust.acceptance_seed + k
             self.say(f"acceptance Monte Carlo of the searched design on {self.robust.acceptance_samples} fresh "
                      f"landings (seed {seed})")
-            mc = self.montecarlo("acceptance", best["design"], self.robust.acceptance_samples, seed)
+            mc = self.montecarlo("acceptance", best.design, self.robust.acceptance_samples, seed)
             attempts.append(Attempt(p_design=p, start=name, evaluation=best, acceptance=mc.to_dict()))
             if mc.meets_target:
                 return attempts, searches, "accepted", best
-            p, designs = p / self.robust.tighten, {f"refused{k + 1}": dict(best["design"])}
+            p, designs = p / self.robust.tighten, {f"refused{k + 1}": dict(best.design)}
             if k < self.robust.tightenings:
                 self.say(f"  refused ({mc.failures} of {mc.samples} fail): searching again for P(fail) {100 * p:.3g} %")
         return attempts, searches, "refused", best
