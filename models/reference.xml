@@ -7,8 +7,19 @@
 
   <size nkey="2"/>
 
+  <visual>
+    <global offwidth="1280" offheight="960"/>
+    <headlight ambient="0.35 0.35 0.35"/>
+  </visual>
+
+  <asset>
+    <texture type="skybox" colorspace="auto" name="sky" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.05 0.08 0.15" width="512" height="3072"/>
+    <texture type="2d" colorspace="auto" name="grid" builtin="checker" mark="edge" rgb1="0.42 0.45 0.38" rgb2="0.5 0.53 0.45" markrgb="0.6 0.63 0.55" width="512" height="512"/>
+    <material name="ground" texture="grid" texuniform="true" reflectance="0.1"/>
+  </asset>
+
   <worldbody>
-    <geom name="ground" size="40 40 1" type="plane" contype="0" conaffinity="0" rgba="0.55 0.6 0.5 1"/>
+    <geom name="ground" size="40 40 1" type="plane" contype="0" conaffinity="0" rgba="1 1 1 1" material="ground"/>
     <light pos="0 0 20"/>
     <body name="vehicle" pos="0 0 5.7507">
       <inertial pos="0 0 0" mass="6000" diaginertia="75000 75000 4500"/>
@@ -23,6 +34,7 @@
       <site name="B2" size="0.04" pos="-0.9 0 -4.2"/>
       <site name="A3" size="0.04" pos="0 -1.12 -2.75"/>
       <site name="B3" size="0.04" pos="0 -0.9 -4.2"/>
+      <camera name="track" quat="0.780227 0.494771 0.204941 0.323181" pos="14.2307 -14.2307 7.11536" mode="trackcom"/>
       <body name="shell0" pos="0.9 0 -4.2">
         <inertial pos="3.15 0 -1.4" mass="0.05" diaginertia="5e-05 5e-05 5e-05"/>
         <joint name="hinge0" axis="0 1 0"/>
@@ -168,6 +180,12 @@
     <framepos objtype="site" objname="A3" name="A3pos"/>
     <framepos objtype="site" objname="B3" name="B3pos"/>
     <framepos objtype="site" objname="C3" name="C3pos"/>
+    <accelerometer site="cg" name="cg_accel"/>
+    <velocimeter site="cg" name="cg_velocity"/>
+    <distance geom1="pad0" geom2="ground" name="clearance_pad0" cutoff="0.5"/>
+    <distance geom1="pad1" geom2="ground" name="clearance_pad1" cutoff="0.5"/>
+    <distance geom1="pad2" geom2="ground" name="clearance_pad2" cutoff="0.5"/>
+    <distance geom1="pad3" geom2="ground" name="clearance_pad3" cutoff="0.5"/>
   </sensor>
 
   <keyframe>
