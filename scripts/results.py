@@ -202,16 +202,17 @@ def render(root: Path = ROOT) -> str:
 
     # --- the robust search and its acceptance
     out += ["## The robust search and its acceptance", "",
-            "Each search (COBYLA on real landings over common dispersed touchdowns, docs/robust.md) from its "
-            "start, the design probability it aimed at, and where it ended; then each acceptance on fresh "
-            "landings.", ""]
+            "Each search (on real landings over common dispersed touchdowns, docs/robust.md) from its "
+            "start, the search it ran, the design probability it aimed at, and where it ended; then each "
+            "acceptance on fresh landings.", ""]
     rows = []
     for name, _, _, data in studies:
+        method = "COBYLA" if data["settings"]["search"].get("method", "cobyla") == "cobyla" else "CMA-ES"
         for search in data["searches"]:
             ev = search["evaluation"]
-            rows.append([name, search["start"], _pct(search["p_design"], 3), f"{ev['a_max']:.2f}",
+            rows.append([name, search["start"], method, _pct(search["p_design"], 3), f"{ev['a_max']:.2f}",
                          f"{ev['l_max']:.4f}", str(search["landings"]), search["stop"]])
-    out += _table(["design space", "search from", "design probability", "a_max cond1 (m/s²)", "L_max (m)",
+    out += _table(["design space", "search from", "search", "design probability", "a_max cond1 (m/s²)", "L_max (m)",
                    "landings", "stop"], rows) + [""]
     rows = []
     for name, _, _, data in studies:
