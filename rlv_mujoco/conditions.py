@@ -38,7 +38,8 @@ from scipy.stats import qmc
 from .config import CONDITION_DIMENSIONS, Config, ConditionSpace, config_from_dict
 from .errors import ConfigError, RlvError, whole_number
 from .landing import load_compiled_laws, simulate
-from .parallel import check_workers, map_batches
+from .execution import Executor, executing
+from .parallel import check_workers
 from .responses import ranked, response, response_keys
 from .tomlwriter import toml_key, toml_value
 from .vehicle import TIMESTEP
@@ -164,11 +165,11 @@ def run_conditions(
     workers: int = 1,
     timestep: float = TIMESTEP,
     progress: Progress | None = None,
-    pool=None,
+    executor: Executor | None = None,
 ) -> list[dict]:
-    """Land ``cfg`` in every condition dict, on ``workers`` processes (or on ``pool``, local
-    worker processes already started: :func:`rlv_mujoco.parallel.process_pool`); records in
-    input order.
+    """Land ``cfg`` in every condition dict, on ``workers`` local processes or on ``executor``
+    (:class:`rlv_mujoco.execution.Executor`: local processes already started, or Dask); records
+    in input order.
 
     A record is the condition dict plus the responses (a_max, t_a_max, f_max, t_f_max, s_max,
     t_s_max, c_min, t_c_min, tilt_max_deg, stable, energy_error), ``legs``, ``sim_time`` (the
@@ -184,17 +185,17 @@ def run_conditions(
     done = 0
     if progress is not None:
         progress(0, total)
-    # A few runs per task keeps the per-task overhead small; several tasks per worker balances.
-    size = max(1, min(8, total // (4 * workers)))
-    batches = [list(range(i, min(i + size, total))) for i in range(0, total, size)]
-    work = [[conditions[i] for i in batch] for batch in batches]
-    for index, batch_records in map_batches(_run_batch, work, args=(dict(cfg.raw), timestep),
-                                            workers=workers, pool=pool, prepare=load_compiled_laws):
-        for i, record in zip(batches[index], batch_records):
-            records[i] = record
-        done += len(batch_records)
-        if progress is not None:
-            progress(done, total)
+    with executing(executor, workers, None, load_compiled_laws) as run:
+        # A few runs per task keeps the per-task overhead small; several tasks per worker balances.
+        size = max(1, min(8, total // (4 * run.slots)))
+        batches = [list(range(i, min(i + size, total))) for i in range(0, total, size)]
+        work = [[conditions[i] for i in batch] for batch in batches]
+        for index, batch_records in run.map(_run_batch, work, args=(dict(cfg.raw), timestep)):
+            for i, record in zip(batches[index], batch_records):
+                records[i] = record
+            done += len(batch_records)
+            if progress is not None:
+                progress(done, total)
     return records  # type: ignore[return-value]
 
 
@@ -258,16 +259,19 @@ def sweep(
     reference: Sequence[str] | None = None,
     timestep: float = TIMESTEP,
     progress: Progress | None = None,
+    executor: Executor | None = None,
 ) -> SweepResult:
     """Sweep ``cfg.condition_space``: sample, run (with the config's touchdown conditions, or the
-    names in ``reference``), rank. Raises ConfigError when the config has no [condition_space]."""
+    names in ``reference``), rank, on ``workers`` processes or ``executor``. Raises ConfigError
+    when the config has no [condition_space]."""
     if cfg.condition_space is None:
         raise ConfigError("condition_space: missing table (bounds of the sweep); see reference.toml, which `rlv init` writes")
     conditions = sample_conditions(cfg.condition_space, samples, seed=seed, corners=corners)
     if reference is None:
         reference = [n for n, c in cfg.conditions.items() if not c.is_drop]
     named = [named_condition(cfg, n) for n in reference]
-    records = run_conditions(cfg, conditions + named, workers=workers, timestep=timestep, progress=progress)
+    records = run_conditions(cfg, conditions + named, workers=workers, timestep=timestep, progress=progress,
+                             executor=executor)
     runs, ref = records[: len(conditions)], records[len(conditions):]
     return SweepResult(runs=runs, ranking=rank_runs(runs, top), reference=ref, seed=seed)
 
@@ -383,6 +387,7 @@ def tipping_boundary(
     workers: int = 1,
     timestep: float = TIMESTEP,
     progress: Progress | None = None,
+    executor: Executor | None = None,
 ) -> TippingBoundary:
     """Where tipping starts: land on each slope at each horizontal speed, drifting downhill
     (slope_heading_deg = heading_deg; 45 deg is the "2-2" mode, between two legs, the easiest to
@@ -401,7 +406,7 @@ def tipping_boundary(
         for i, slope in enumerate(slopes)
         for j, speed in enumerate(speeds)
     ]
-    records = run_conditions(cfg, grid, workers=workers, timestep=timestep, progress=progress)
+    records = run_conditions(cfg, grid, workers=workers, timestep=timestep, progress=progress, executor=executor)
     shape = (len(slopes), len(speeds))
     stable = np.array([bool(r["stable"]) if r["error"] is None else False for r in records]).reshape(shape)
     tilt = np.array([r["tilt_max_deg"] if r["error"] is None else np.nan for r in records], float).reshape(shape)

@@ -1,8 +1,8 @@
-"""Batches of independent work (DOE samples, condition sweeps) on local worker processes.
+"""Local worker processes: the one place the package starts them (the execution layer,
+:mod:`rlv_mujoco.execution`, runs batches of work on them or on Dask).
 
-The one place the package starts worker processes. They are spawned rather than forked: the
-caller may have threads running (a rich progress bar, Dask) and forking a threaded process can
-deadlock. A spawned worker imports everything afresh (about a second for MuJoCo and scipy), so
+They are spawned rather than forked: the caller may have threads running (a rich progress bar,
+Dask) and forking a threaded process can deadlock. A spawned worker imports everything afresh (about a second for MuJoCo and scipy), so
 :func:`process_pool` starts the workers at once, each running ``prepare()`` (the imports a task
 needs) while the caller goes on. Each worker runs its BLAS and OpenMP single-threaded, as Dask's
 nanny does for its workers: one worker per core, and helper threads would only contend.
@@ -13,7 +13,8 @@ that started the process); everywhere a watchdog thread in each worker polls its
 ends the worker once the driver is gone (killed by SIGKILL, say). A driver leaving a pool on an
 exception (Ctrl-C, a failed task) terminates its workers at once instead of waiting for the
 tasks in flight, whose results nobody would read. A worker that dies (killed, out of memory)
-ends the batches with :class:`WorkerDied`, one line; what finished before it has been yielded.
+breaks its pool; :mod:`rlv_mujoco.execution` starts a fresh one and runs the lost batches again,
+and says :class:`WorkerDied` in one line when that does not help.
 """
 
 from __future__ import annotations
@@ -26,11 +27,10 @@ import signal
 import sys
 import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from multiprocessing import resource_tracker
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Iterator
 
 from .errors import ConfigError, RlvError
 
@@ -41,7 +41,7 @@ _SPAWN_LOCK = threading.Lock()
 # More worker processes than this many per CPU only contend (and hundreds hang the machine).
 WORKERS_PER_CPU = 4
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
-_WATCHDOG_PERIOD = 0.5  # s between a worker's looks at its parent
+WATCHDOG_PERIOD = 0.5  # s between a worker's looks at its parent
 
 
 class WorkerDied(RlvError):
@@ -62,7 +62,7 @@ TRACKER_DIED = ("a helper process of the workers (multiprocessing's resource tra
                 "(killed, or out of memory)")
 
 
-def _tracker_alive() -> bool:
+def tracker_alive() -> bool:
     """Whether multiprocessing's resource tracker, if this process started one, still runs.
 
     It is a child of the driver like the workers, and a kill aimed at the workers may reach it.
@@ -76,7 +76,7 @@ def _tracker_alive() -> bool:
     return bool(probe())
 
 
-def _forget_tracker() -> None:
+def forget_tracker() -> None:
     """The tracker is gone: from now on this process tells no tracker about its semaphores
     (their finalizers still unlink them), rather than start a new one that would print a
     KeyError traceback for each semaphore made before."""
@@ -123,7 +123,7 @@ def _die_with_parent(parent: int, from_main_thread: bool) -> None:
 
     def watch() -> None:
         while os.getppid() == parent:
-            time.sleep(_WATCHDOG_PERIOD)
+            time.sleep(WATCHDOG_PERIOD)
         os._exit(1)
 
     threading.Thread(target=watch, name="rlv-parent-watchdog", daemon=True).start()
@@ -210,14 +210,14 @@ def process_pool(workers: int, prepare: Callable[[], None] | None = None) -> Ite
     try:
         yield pool
     except BaseException as exc:
-        with _deaf_to_ctrl_c(isinstance(exc, KeyboardInterrupt)):  # a second Ctrl-C waits for this
+        with deaf_to_ctrl_c(isinstance(exc, KeyboardInterrupt)):  # a second Ctrl-C waits for this
             terminate_pool(pool)
         raise
     pool.shutdown(wait=True, cancel_futures=True)
 
 
 @contextmanager
-def _deaf_to_ctrl_c(active: bool) -> Iterator[None]:
+def deaf_to_ctrl_c(active: bool) -> Iterator[None]:
     if not active or threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -226,61 +226,3 @@ def _deaf_to_ctrl_c(active: bool) -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
-
-
-def map_batches(
-    function: Callable,
-    batches: Sequence,
-    *,
-    args: tuple = (),
-    workers: int = 1,
-    pool: ProcessPoolExecutor | None = None,
-    prepare: Callable[[], None] | None = None,
-) -> Iterator[tuple[int, Any]]:
-    """``function(*args, batch)`` for each batch, yielding ``(index of the batch, result)`` as
-    each finishes (completion order). On ``pool`` if given; else on a :func:`process_pool` of
-    ``workers`` processes started for the call (with ``prepare``), or in this process when one
-    worker would do (one worker, or a single batch: same results, no start-up, readable
-    tracebacks). A couple of batches per worker are
-    queued at a time: an early stop cancels little, and memory stays flat for huge inputs."""
-    check_workers(workers)
-    if not batches:
-        return
-    if pool is None and min(workers, len(batches)) == 1:
-        for index, batch in enumerate(batches):
-            yield index, function(*args, batch)
-        return
-    if pool is None:
-        with process_pool(min(workers, len(batches)), prepare) as own:
-            yield from _map_on(own, function, batches, args, workers)
-    else:
-        yield from _map_on(pool, function, batches, args, workers)
-
-
-def _map_on(pool: ProcessPoolExecutor, function, batches, args, workers: int):
-    todo = iter(enumerate(batches))
-    running: dict = {}
-
-    def submit() -> bool:
-        item = next(todo, None)
-        if item is not None:
-            running[pool.submit(function, *args, item[1])] = item[0]
-        return item is not None
-
-    try:
-        while len(running) < 2 * workers and submit():
-            pass
-        while running:
-            finished, _ = wait(running, timeout=_WATCHDOG_PERIOD, return_when=FIRST_COMPLETED)
-            if not _tracker_alive():
-                _forget_tracker()
-                raise WorkerDied(reason=TRACKER_DIED)
-            for future in finished:
-                index = running.pop(future)
-                yield index, future.result()
-                submit()
-    except BrokenProcessPool:  # from a result, or from submit once the pool knows
-        raise WorkerDied(WorkerDied.reason) from None  # the caller says what it kept
-    finally:
-        for future in running:
-            future.cancel()

@@ -24,7 +24,7 @@ FLOORS: list[tuple[str, ...]] = [
     ("landing_result", "touchdown", "native_mapping", "callback_laws", "compiled_laws", "_laws"),
     ("callback_model", "native_model"),
     ("landing",),
-    ("parallel", "record", "timeseries", "conditions", "droptest", "doe", "surrogate"),
+    ("parallel", "execution", "record", "timeseries", "conditions", "droptest", "doe", "surrogate"),
     ("optim", "robust"),
     ("figures",),
     ("study.results", "study.directory", "study.steps", "study.fit", "study.robust", "study.report",

@@ -360,26 +360,25 @@ def test_workers_die_with_a_killed_driver(tmp_path, signum):
 
 
 @linux_only
-def test_a_killed_worker_ends_the_doe_in_one_line_and_it_resumes(tmp_path):
+def test_a_killed_worker_has_its_samples_run_again_and_the_doe_completes(tmp_path):
     out = tmp_path / "doe"
     proc, workers = _cli_doe(out)
     try:
         os.kill(workers[0], signal.SIGKILL)
-        _, err = proc.communicate(timeout=60)
-        lines = [line for line in err.decode().splitlines() if line.strip()]
-        assert proc.returncode == 2, err.decode()
-        assert len(lines) == 1 and "a worker process ended abruptly" in lines[0], lines
-        assert "run the same command again to resume" in lines[0]
-        stored = int(lines[0].split(" of 40 samples")[0].rsplit(" ", 1)[1])
-        assert stored >= 2 and _count_rows(out / "doe.sqlite") == 2 * stored  # whole samples, kept
-        assert _gone_within(workers, 5.0)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err.decode()
+        assert _gone_within(workers, 5.0)  # the pool was started afresh: the old workers are gone
     finally:
         _end(proc, workers)
+    with sqlite3.connect(out / "doe.sqlite") as db:
+        rows = db.execute("SELECT sample, condition, status FROM results ORDER BY sample, condition").fetchall()
+    assert [(s, c) for s, c, _ in rows] == [(i, c) for i in range(40) for c in ("cond1", "cond2")]  # each once
+    assert {status for _, _, status in rows} == {"ok"}
     again = CliRunner().invoke(app, ["doe", str(REFERENCE), "--samples", "40", "--out", str(out), "-j", "1",
                                      *SHORT, "--json", str(tmp_path / "again.json")])
     assert again.exit_code == 0, again.output
     summary = json.loads((tmp_path / "again.json").read_text())
-    assert summary["resumed"] == stored and summary["evaluated"] == 40 - stored
+    assert summary["resumed"] == 40 and summary["evaluated"] == 0
 
 
 @linux_only

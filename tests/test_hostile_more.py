@@ -38,7 +38,7 @@ CASES = [
     ("worstcase {ref} --popsize 100000", 2, "popsize: at most 1000, got 100000"),
     ("worstcase {ref} --maxiter 100000", 2, "maxiter: at most 1000, got 100000"),
     ("worstcase {ref} --popsize 1000 --maxiter 1000", 2, "the search would land about 4000000 times, at most 100000"),
-    ("montecarlo {ref} --samples 1000000000000", 2, "--samples: a Monte Carlo takes at most 1000000 landings"),
+    ("montecarlo {ref} --samples 1000000000000", 2, "--samples: a Monte Carlo takes at most 100000000 landings"),
     ("worstcase {ref} --requirements ''", 2, "--requirements: name at least one of stroke, clearance"),
     ("worstcase {ref} --requirements ,", 2, "--requirements: name at least one of"),
     # paths the system cannot take: a name over 255 bytes, a path over 4095
@@ -291,7 +291,7 @@ def test_a_deleted_monte_carlo_plan_row_is_counted_right(reference_cfg, tmp_path
 
     run_montecarlo(reference_cfg, 40, out_dir=tmp_path, seed=3, evaluator=toy_landing)
     _edit(tmp_path / "montecarlo.sqlite", "DELETE FROM samples WHERE sample = 17")
-    with pytest.raises(RlvError, match=r"damaged DOE store \(the plan has 39 of its 40 samples: sample 17 missing\)"):
+    with pytest.raises(RlvError, match=r"damaged Monte Carlo store \(the plan has 39 of its samples 0 to 39: sample 17 missing\)"):
         run_montecarlo(reference_cfg, 40, out_dir=tmp_path, seed=3, evaluator=toy_landing)
 
 

@@ -10,8 +10,9 @@ import signal
 import pytest
 
 from rlv_mujoco.errors import RlvError
+from rlv_mujoco.execution import Executor, map_batches
 from rlv_mujoco.parallel import (
-    SINGLE_THREADED, WORKERS_PER_CPU, check_workers, default_workers, map_batches, max_workers, process_pool,
+    SINGLE_THREADED, WORKERS_PER_CPU, check_workers, default_workers, max_workers, process_pool,
 )
 
 PREPARED = {"count": 0}
@@ -49,9 +50,9 @@ def test_batches_run_once_each_in_prepared_single_threaded_workers(monkeypatch):
 
 
 def test_a_started_pool_is_reused_and_one_worker_runs_here():
-    with process_pool(2, prepare) as pool:
-        first = dict(map_batches(describe, [[1], [2], [3]], args=(0,), workers=2, pool=pool))
-        second = dict(map_batches(describe, [[4]], args=(0,), workers=2, pool=pool))
+    with Executor(2, prepare=prepare).start() as executor:
+        first = dict(map_batches(describe, [[1], [2], [3]], args=(0,), executor=executor))
+        second = dict(map_batches(describe, [[4]], args=(0,), executor=executor))
     pids = {out["pid"] for out in first.values()} | {out["pid"] for out in second.values()}
     assert len(pids) <= 2 and os.getpid() not in pids
     here = dict(map_batches(describe, [[5], [6]], args=(0,), workers=1))

@@ -28,6 +28,8 @@ from .._version import __version__
 from ..config import load_config, parse_overrides
 from ..errors import ConfigError, RlvError, os_error_message, output_file, shown, whole_number, writable_dir, write_text_whole
 from ..numeric import jsonable
+from ..compiled_laws import load_compiled_laws
+from ..execution import Executor, import_dask
 from ..parallel import check_workers, default_workers
 from ..resources import INIT_HINT
 from .progress import phase_progress, single_progress
@@ -207,8 +209,23 @@ def phases_bar(console: Console):
 WorkersOpt = Annotated[Optional[int], typer.Option("--workers", "-j", help="Worker processes (default: one per CPU)")]
 
 
+SchedulerOpt = Annotated[Optional[str], typer.Option(
+    "--scheduler", help="Run the landings on Dask: a scheduler address (tcp://host:8786), or 'local' for a "
+                        "LocalCluster of --workers processes (needs the dask extra)")]
+
+
 def workers_of(workers: int | None) -> int:
     return default_workers() if workers is None else check_workers(workers, "--workers")
+
+
+def executor_of(workers: int | None, scheduler: str | None) -> Executor:
+    """Where a command's landings run: ``--workers`` local processes, or Dask (``--scheduler``).
+    Checked now (a missing Dask extra or a bad count is one line before any work)."""
+    if scheduler is not None:
+        import_dask()
+        if not scheduler.strip():
+            raise RlvError("--scheduler: expected 'local' or an address like tcp://host:8786, got ''")
+    return Executor(workers_of(workers), scheduler, load_compiled_laws)
 
 
 def check_seed(seed: int | None) -> int | None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -13,16 +12,14 @@ from rich.table import Table
 from .. import display
 from ..errors import RlvError, write_text_whole
 from ..figures import plot_montecarlo
-from ..compiled_laws import load_compiled_laws
-from ..parallel import process_pool
 from ..robust import design_config, land_conditions, planned_looks, run_montecarlo, write_worst_conditions
 from ..robust.montecarlo import WORST_NAME, check_samples
 from ..robust.rare import design_failure_probability
 from ..robust.verdict import FAILURE_MODES, REQUIREMENTS
 from ..robust.worstcase import worst_case
 from .app import (
-    ConfigArg, JsonOpt, SetOpt, WorkersOpt, check_seed, command, console_for, load_cfg, progress_bar, quantity_table,
-    workers_of, write_json_output,
+    ConfigArg, JsonOpt, SchedulerOpt, SetOpt, WorkersOpt, check_seed, command, console_for, executor_of, load_cfg,
+    progress_bar, quantity_table, workers_of, write_json_output,
 )
 
 
@@ -81,7 +78,7 @@ def montecarlo(
     samples: Annotated[int, typer.Option(help="Landings drawn from [dispersion]")] = 2000,
     seed: Annotated[int, typer.Option(help="Seed of the landings (landing i is the same whatever N)")] = 0,
     workers: WorkersOpt = None,
-    scheduler: Annotated[Optional[str], typer.Option(help="Dask scheduler address, or 'local' for a LocalCluster")] = None,
+    scheduler: SchedulerOpt = None,
     out_dir: Annotated[Optional[Path], typer.Option("--out", help="Directory of the run (montecarlo.sqlite); rerunning resumes or extends")] = None,
     sequential: Annotated[bool, typer.Option("--sequential", help="Stop early once the verdict is certain (looks at N/16, N/8 ... N, error split across them)")] = False,
     worst_toml: Annotated[Optional[Path], typer.Option("--worst", help="Write the worst landings as [conditions.*] TOML (default with --out: DIR/worst_conditions.toml)")] = None,
@@ -99,9 +96,11 @@ def montecarlo(
     check_seed(seed)
     console = console_for(json_)
     looks = planned_looks(samples) if sequential else None
-    with progress_bar("Monte Carlo", console) as update:
-        result = run_montecarlo(cfg, samples, out_dir=out_dir, seed=seed, workers=workers_of(workers),
-                                scheduler=scheduler, looks=looks, progress=update)
+    with executor_of(workers, scheduler) as executor:
+        with progress_bar("Monte Carlo", console) as update:
+            result = run_montecarlo(cfg, samples, out_dir=out_dir, seed=seed, executor=executor, looks=looks,
+                                    progress=update)
+        estimate = _subset_estimate(console, cfg, subset, seed, executor, out_dir) if subset else {}
     _montecarlo_tables(console, result)
     worst_path = worst_toml if worst_toml is not None else (out_dir / WORST_NAME if out_dir is not None else None)
     if worst_path is not None:
@@ -112,21 +111,15 @@ def montecarlo(
         console.print(f"figure written to {plot}")
     console.print(f"{result.evaluated} landings run now in {result.wall_time:.1f} s"
                   + (f"; stored in {out_dir}" if out_dir is not None else ""))
-    payload = result.to_dict()
-    if subset:
-        payload.update(_subset_estimate(console, cfg, subset, seed, workers, out_dir))
-    write_json_output(json_, payload)
+    write_json_output(json_, {**result.to_dict(), **estimate})
 
 
-def _subset_estimate(console: Console, cfg, samples: int, seed: int, workers, out_dir: Optional[Path]) -> dict:
+def _subset_estimate(console: Console, cfg, samples: int, seed: int, executor, out_dir: Optional[Path]) -> dict:
     """P(fail) by subset simulation (docs/robust.md), printed beside the Monte Carlo's."""
-    n = workers_of(workers)
     memo = None if out_dir is None else out_dir / "subset.sqlite"
-    with contextlib.ExitStack() as stack:
-        pool = stack.enter_context(process_pool(n, load_compiled_laws)) if n > 1 else None
-        result, made = design_failure_probability(
-            cfg, lambda c, conditions: land_conditions(c, conditions, workers=n, pool=pool), samples=samples,
-            seed=seed, memo=memo)
+    result, made = design_failure_probability(
+        cfg, lambda c, conditions: land_conditions(c, conditions, executor=executor), samples=samples,
+        seed=seed, memo=memo)
     console.print(f"subset simulation: P(fail) {_percent(result.p_fail)}, coefficient of variation {result.cov:.2f}, "
                   f"{result.landings} landings ({made} run now), levels {len(result.probabilities)}")
     return {"p_fail_estimate": result.p_fail, "p_fail_cov": result.cov, "p_fail_estimate_landings": result.landings,
@@ -143,6 +136,7 @@ def worstcase(
     maxiter: Annotated[int, typer.Option(help="Generations of each requirement's differential evolution")] = 8,
     seed: Annotated[int, typer.Option(help="Seed of the search")] = 0,
     workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     out_toml: Annotated[Optional[Path], typer.Option("--out", help="Write the worst cases as [conditions.*] TOML")] = None,
     set_: SetOpt = None,
     json_: JsonOpt = None,
@@ -157,7 +151,7 @@ def worstcase(
     console = console_for(json_)
     with progress_bar("worst-case search", console) as update:
         result = worst_case(cfg, requirements=names, store_dir=from_dir, popsize=popsize, maxiter=maxiter,
-                            seed=seed, workers=workers_of(workers), progress=update)
+                            seed=seed, workers=workers_of(workers), scheduler=scheduler, progress=update)
     table = Table(title=f"Worst cases over the condition space ({result.landings} real landings)", title_justify="left")
     for column in ("requirement", "value", "limit", "margin", "found by"):
         table.add_column(column, justify="right")

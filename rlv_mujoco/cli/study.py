@@ -21,8 +21,8 @@ from ..study.results import FULL, QUICK, ROBUST_FULL, ROBUST_QUICK, optimum_file
 from ..study.robust import comparison_rows, robust_design
 from ..study.steps import optimize_study
 from .app import (
-    ConfigArg, JsonOpt, SetOpt, WorkersOpt, check_seed, command, console_for, load_cfg, phases_bar,
-    workers_of, write_json_output,
+    ConfigArg, JsonOpt, SchedulerOpt, SetOpt, WorkersOpt, check_seed, command, console_for, executor_of, load_cfg,
+    phases_bar, workers_of, write_json_output,
 )
 
 
@@ -73,6 +73,7 @@ def optimize(
     seed: Annotated[int, typer.Option(help="Seed of the system-level GA and the subjects' ASA")] = 1,
     evals: Annotated[Optional[int], typer.Option(help="System evaluations (default 3000)", hidden=True)] = None,
     workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     robust: Annotated[bool, typer.Option("--robust", help="Then designs meeting failure_probability_max across "
                                          "[dispersion], accepted by a real-landing Monte Carlo")] = False,
     json_: JsonOpt = None,
@@ -102,9 +103,9 @@ def optimize(
     payload = study.to_dict()
     if robust:
         stage = replace(ROBUST_QUICK if settings.quick else ROBUST_FULL, algorithm=algorithm)
-        with phases_bar(console) as phases:
+        with phases_bar(console) as phases, executor_of(workers, scheduler) as executor:
             result = robust_design(doe_dir, settings=settings, robust=stage, workers=workers_of(workers),
-                                   log=lambda message: console.print(message, highlight=False),
+                                   executor=executor, log=lambda message: console.print(message, highlight=False),
                                    start=study, progress=phases)
         draw_robust_figures(doe_dir, stage, result)
         _robust_table(console, result)
@@ -144,6 +145,7 @@ def reproduce(
     out_dir: Annotated[Path, typer.Option("--out", help="Study directory (rerunning resumes)")],
     quick: Annotated[bool, typer.Option("--quick", help="Small sizes, a few minutes: a smoke test, not the study")] = False,
     workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     samples: Annotated[Optional[int], typer.Option(help="DOE samples (default 2000, quick 80)", hidden=True)] = None,
     validate: Annotated[Optional[int], typer.Option(help="Validation designs (default 50, quick 10)", hidden=True)] = None,
     evals: Annotated[Optional[int], typer.Option(help="CO system evaluations per algorithm", hidden=True)] = None,
@@ -168,8 +170,9 @@ def reproduce(
     stage = (ROBUST_QUICK if quick else ROBUST_FULL) if robust else None
     check_robust_stage(cfg, stage)  # before the DOE, not after it
     console = console_for(json_)
-    with phases_bar(console) as phases:  # a bar per phase: the DOE, the fit, each CO, the robust stage's parts
-        summary = run_study(cfg, out_dir, settings=settings, workers=workers_of(workers),
+    # a bar per phase: the DOE, the fit, each CO, the robust stage's parts
+    with phases_bar(console) as phases, executor_of(workers, scheduler) as executor:
+        summary = run_study(cfg, out_dir, settings=settings, workers=workers_of(workers), executor=executor,
                             log=lambda message: console.print(message), progress=phases, robust=stage)
     for algorithm, study in summary.studies.items():
         console.rule(f"CO {algorithm.upper()}")

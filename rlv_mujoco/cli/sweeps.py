@@ -22,8 +22,8 @@ from ..study.directory import StudyDir
 from ..study.fit import fit_doe
 from ..study.report import draw_fit_figure
 from .app import (
-    ConfigArg, JsonOpt, SetOpt, WorkersOpt, check_seed, command, console_for, load_cfg, progress_bar,
-    workers_of, write_json_output,
+    ConfigArg, JsonOpt, SchedulerOpt, SetOpt, WorkersOpt, check_seed, command, console_for, executor_of, load_cfg,
+    progress_bar, workers_of, write_json_output,
 )
 
 
@@ -33,6 +33,7 @@ def conditions(
     samples: Annotated[int, typer.Option(help="Latin-hypercube samples of [condition_space] (the corners come on top)")] = 200,
     seed: Annotated[int, typer.Option(help="Seed of the sample")] = 0,
     workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     out_toml: Annotated[Optional[Path], typer.Option("--out", help="Write the critical conditions as [conditions.*] TOML")] = None,
     plot: Annotated[Optional[Path], typer.Option(help="Figure of the sweep (and the tipping boundary beside it)")] = None,
     tipping: Annotated[bool, typer.Option(help="Also map the tipping boundary (slope against horizontal speed)")] = True,
@@ -44,16 +45,16 @@ def conditions(
     if samples < 1:
         raise RlvError(f"--samples: must be >= 1, got {samples}")
     check_seed(seed)
-    n_workers = workers_of(workers)
     if plot is not None and tipping:
         output_file(plot.with_name(plot.stem + "_tipping" + plot.suffix))
     console = console_for(json_)
-    with progress_bar("condition sweep", console) as update:
-        result = cond_mod.sweep(cfg, samples, seed=seed, workers=n_workers, progress=update)
     boundary = None
-    if tipping:
-        with progress_bar("tipping grid", console) as update:
-            boundary = cond_mod.tipping_boundary(cfg, workers=n_workers, progress=update)
+    with executor_of(workers, scheduler) as executor:
+        with progress_bar("condition sweep", console) as update:
+            result = cond_mod.sweep(cfg, samples, seed=seed, executor=executor, progress=update)
+        if tipping:
+            with progress_bar("tipping grid", console) as update:
+                boundary = cond_mod.tipping_boundary(cfg, executor=executor, progress=update)
     table = Table(title=f"Critical landing conditions ({len(result.runs)} runs, {config})", title_justify="left")
     for column in ("worst", "value", "v_v m/s", "v_h m/s", "hdg", "slope", "sl hdg", "pitch", "mu x"):
         table.add_column(column, justify="right")
@@ -142,7 +143,7 @@ def doe(
     workers: WorkersOpt = None,
     seed: Annotated[int, typer.Option(help="Seed of the plan")] = 0,
     conditions_: Annotated[Optional[str], typer.Option("--conditions", help="Comma-separated conditions (default: cond1,cond2)")] = None,
-    scheduler: Annotated[Optional[str], typer.Option(help="Dask scheduler address, or 'local' for a LocalCluster")] = None,
+    scheduler: SchedulerOpt = None,
     csv: Annotated[Optional[Path], typer.Option(help="Also export the results to FILE.csv")] = None,
     set_: SetOpt = None,
     json_: JsonOpt = None,
@@ -158,11 +159,9 @@ def doe(
         if cfg.condition(name).is_drop:
             raise RlvError(f"--conditions: {name} is a drop test, not a landing condition")
     check_seed(seed)
-    n_workers = None if scheduler is not None and workers is None else workers_of(workers)
     console = console_for(json_)
-    with progress_bar("DOE", console, "designs") as update:
-        summary = run_doe(cfg, out_dir, samples, names, workers=n_workers, seed=seed, scheduler=scheduler,
-                          progress=update)
+    with executor_of(workers, scheduler) as executor, progress_bar("DOE", console, "designs") as update:
+        summary = run_doe(cfg, out_dir, samples, names, executor=executor, seed=seed, progress=update)
     table = Table(title=f"DOE {out_dir}: {samples} designs, plan min distance {summary['plan'].get('min_distance', float('nan')):.3f}", title_justify="left")
     for column in ("condition", "ok", "failed"):
         table.add_column(column, justify="right")
@@ -210,6 +209,7 @@ def fit(
     doe_dir: Annotated[Path, typer.Argument(help="A DOE directory (rlv doe --out)")],
     validate: Annotated[int, typer.Option(help="Fresh designs simulated to test the surrogates (0: none)")] = 50,
     workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     seed: Annotated[Optional[int], typer.Option(help="Seed of the validation designs (default: the DOE's + 1)")] = None,
     config: Annotated[Optional[Path], typer.Option(help="The DOE's config, when not at its stored path")] = None,
     set_: SetOpt = None,
@@ -221,8 +221,9 @@ def fit(
     if config is not None or set_:  # the DOE's own config otherwise (StudyDir.config)
         cfg = StudyDir(doe_dir).config(config, parse_overrides(set_) if set_ else None)
     console = console_for(json_)
-    with progress_bar("fit: validation designs", console, "designs") as update:
-        report = fit_doe(doe_dir, validate=validate, seed=seed, workers=workers_of(workers), progress=update, cfg=cfg)
+    with executor_of(workers, scheduler) as executor, progress_bar("fit: validation designs", console, "designs") as update:
+        report = fit_doe(doe_dir, validate=validate, seed=seed, workers=workers_of(workers), executor=executor,
+                         progress=update, cfg=cfg)
     draw_fit_figure(report)
     table = Table(title=f"Surrogates of {doe_dir} (fit {report.fit_time:.1f} s; test: {validate} fresh designs)",
                   title_justify="left")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 from ..config import Config, apply_design, check_design_bounds
 from ..errors import ConfigError, RlvError, whole_number
@@ -21,14 +21,17 @@ from .plan import (
     MAX_SAMPLES, DesignPlan, LhsResult, check_plan_size, make_plan, maximin_lhs, min_distance, phi_p,
     scale_to_bounds,
 )
-from ..parallel import WorkerDied, check_workers
+from ..parallel import WorkerDied
+from ..execution import Executor, executing
 from .runners import (
     dask_client,
     default_workers,
     evaluate_batch,
+    evaluator_executor,
     local_pool,
     make_batches,
     rich_progress,
+    run_batches,
     run_dask,
     run_local,
 )
@@ -39,7 +42,7 @@ __all__ = [
     "run_doe", "default_conditions", "evaluate_sample", "flatten_response", "RESPONSE_COLUMNS",
     "DesignPlan", "LhsResult", "MAX_SAMPLES", "make_plan", "maximin_lhs", "min_distance", "phi_p",
     "scale_to_bounds", "DoeStore", "DATABASE_NAME", "CSV_NAME", "run_local", "run_dask",
-    "dask_client", "local_pool", "make_batches", "evaluate_batch", "default_workers", "rich_progress",
+    "dask_client", "local_pool", "evaluator_executor", "run_batches", "make_batches", "evaluate_batch", "default_workers", "rich_progress",
     "main_effects", "sensitivity", "sensitivity_ranking", "evaluate_into", "evaluator_name",
 ]
 
@@ -76,6 +79,7 @@ def run_doe(
     *,
     batch_size: int | None = None,
     plan_options: dict | None = None,
+    executor: Executor | None = None,
 ) -> dict:
     """Run (or resume) a DOE of ``samples`` designs over ``cfg.design_space`` into ``out_dir``.
 
@@ -87,26 +91,19 @@ def run_doe(
     resumes: (sample, condition) pairs already stored are skipped; a DIR made with another
     config, seed, size, conditions or evaluator is refused (RlvError). ``conditions`` is a list
     of condition names, or one name. ``progress(done, total)`` is called with the number of
-    finished samples. ``plan_options`` go to :func:`maximin_lhs`.
+    finished samples. ``plan_options`` go to :func:`maximin_lhs`. ``executor``: an
+    :class:`~rlv_mujoco.execution.Executor` to run on instead (a study's, shared by its steps;
+    ``workers`` and ``scheduler`` are then its own).
 
     Returns a JSON-ready summary: paths, counts per condition, plan spacing, timing.
     """
     start = time.perf_counter()
     samples, seed = check_plan_size(samples), whole_number("seed", seed, 0)
     conditions = _check_request(cfg, samples, conditions)
-    n_workers = default_workers() if workers is None else check_workers(workers)
     expected = _expected_meta(cfg, samples, seed, conditions, evaluator)
     with ExitStack() as stack:
         store = stack.enter_context(DoeStore(out_dir))
-        pool = None
-
-        def start_pool():
-            # Local worker processes start before they are needed and import while the plan
-            # is made (a spawned worker takes about a second to import MuJoCo and scipy).
-            nonlocal pool
-            if pool is None and scheduler is None and n_workers > 1:
-                pool = stack.enter_context(local_pool(evaluator, n_workers))
-
+        run = stack.enter_context(executing(executor, workers, scheduler, getattr(evaluator, "prepare", None)))
         stored = store.meta()
         recomputed = 0
         if stored:
@@ -115,29 +112,20 @@ def run_doe(
             store.plan()  # whole, before any row is trusted or dropped
             recomputed = store.forget_untrusted()  # rows edited since stored: computed again
         else:
-            start_pool()
+            if run.scheduler is None:
+                run.start()  # local workers import while the plan is made (about a second each)
             plan_info = _new_plan(cfg, store, expected, samples, seed, plan_options)
         tasks = _pending(store, conditions)
         finished = samples - len(tasks)
         if progress is not None:
             progress(finished, samples)
-
-        if scheduler is None:
-            if tasks:
-                start_pool()
-            with _saying_what_is_stored(store, conditions, samples):
-                evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, workers=n_workers, pool=pool,
-                                          batch_size=batch_size, progress=progress, done=finished, total=samples)
-        else:
-            with dask_client(scheduler, workers) as client:
-                evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, workers=n_workers,
-                                          client=client, batch_size=batch_size, progress=progress,
-                                          done=finished, total=samples)
-
+        with _saying_what_is_stored(store, conditions, samples):
+            evaluated = evaluate_into(store, evaluator, dict(cfg.raw), tasks, executor=run, batch_size=batch_size,
+                                      progress=progress, done=finished, total=samples)
         csv_path = store.to_csv()
         return _summary(store, csv_path, expected, samples, conditions, seed, evaluated=evaluated,
-                        resumed=samples - len(tasks), recomputed=recomputed, plan=plan_info, workers=n_workers,
-                        scheduler=None if scheduler is None else str(scheduler), wall_time=time.perf_counter() - start)
+                        resumed=samples - len(tasks), recomputed=recomputed, plan=plan_info, workers=run.workers,
+                        scheduler=run.describe(), wall_time=time.perf_counter() - start)
 
 
 def _summary(store: DoeStore, csv_path: Path, expected: dict, samples: int, conditions: list[str], seed: int,
@@ -249,26 +237,23 @@ def evaluate_into(
     store: DoeStore,
     evaluator,
     raw_config: dict,
-    tasks: Sequence,
+    tasks: Iterable,
     *,
-    workers: int,
-    pool=None,
-    client=None,
+    executor: Executor,
+    pending: int | None = None,
     batch_size: int | None = None,
     progress=None,
     done: int = 0,
     total: int = 0,
 ) -> int:
-    """Evaluate ``(sample, point, conditions)`` tasks and store each sample's rows as it arrives:
-    on the Dask ``client`` if given, else on the local ``pool`` (or ``workers`` processes started
-    for the call). ``progress(done, total)`` counts on from ``done``. Returns the samples stored."""
-    batches = make_batches(tasks, workers, batch_size)
-    if client is not None:
-        results = run_dask(evaluator, raw_config, batches, client)
-    else:
-        results = run_local(evaluator, raw_config, batches, workers, pool=pool)
+    """Evaluate ``(sample, point, conditions)`` tasks on ``executor`` and store each sample's rows
+    as it arrives. ``tasks`` may be a generator (``pending``: how many it yields, to size the
+    batches; default its length). ``progress(done, total)`` counts on from ``done``. Returns the
+    samples stored."""
+    count = len(tasks) if pending is None else pending
+    batches = make_batches(tasks, executor.slots, batch_size, count=count)
     evaluated = 0
-    for sample, point, rows in results:
+    for sample, point, rows in run_batches(evaluator, raw_config, batches, executor):
         store.add_sample_results(sample, point, rows)
         evaluated += 1
         if progress is not None:

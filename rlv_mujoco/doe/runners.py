@@ -6,16 +6,15 @@ the store: the driver (:func:`rlv_mujoco.doe.run_doe`) writes what they yield, i
 process only.
 
 The evaluator must be a picklable top-level function (see :mod:`rlv_mujoco.doe.evaluate`).
-Local workers are those of :mod:`rlv_mujoco.parallel` (spawned, started at once and prepared
-while the driver makes the plan, BLAS single-threaded).
+They run on an :class:`~rlv_mujoco.execution.Executor`: local worker processes (spawned, started
+at once and prepared while the driver makes the plan, BLAS single-threaded) or Dask.
 """
 
 from __future__ import annotations
 
-import logging
-from concurrent.futures import ProcessPoolExecutor
+import itertools
 from contextlib import contextmanager
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from rich.progress import (
     BarColumn, MofNCompleteColumn, Progress as RichProgress, ProgressColumn, TextColumn, TimeElapsedColumn,
@@ -24,7 +23,8 @@ from rich.progress import (
 from rich.text import Text
 
 from ..errors import RlvError
-from ..parallel import check_workers, default_workers, map_batches, process_pool
+from ..execution import Executor, dask_client, executing  # noqa: F401  (dask_client: for callers)
+from ..parallel import default_workers  # noqa: F401  (re-exported by rlv_mujoco.doe)
 
 Task = tuple[int, dict, list]  # (sample index, design {name: value}, conditions to run)
 Evaluator = Callable[[dict, dict, list], list]
@@ -45,107 +45,66 @@ def evaluate_batch(evaluator: Evaluator, raw_config: dict, batch: Sequence[Task]
     return out
 
 
-def make_batches(tasks: Sequence[Task], workers: int, batch_size: int | None = None) -> list:
+def make_batches(tasks: Iterable[Task], workers: int, batch_size: int | None = None,
+                 count: int | None = None) -> Iterable[list]:
     """Split tasks into batches: several samples per task keeps the per-task overhead small,
     but no more than needed for every worker to get several batches (load balance: the last
     batches finish within a fraction of a second of each other; and an interrupted run loses
-    little)."""
+    little). A list of tasks gives a list; a generator (``count``: how many it yields) gives a
+    generator, so that a Monte Carlo of any size holds only the batches in flight."""
+    if count is None:
+        count = len(tasks)
     if batch_size is None:
-        batch_size = max(1, min(4, len(tasks) // (4 * max(workers, 1))))
-    if batch_size < 1:
-        raise RlvError(f"batch_size: must be >= 1, got {batch_size}")
-    return [list(tasks[i : i + batch_size]) for i in range(0, len(tasks), batch_size)]
+        batch_size = max(1, min(4, count // (4 * max(workers, 1))))
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise RlvError(f"batch_size: must be a whole number >= 1, got {batch_size!r}")
+    if isinstance(tasks, (list, tuple)):
+        return [list(tasks[i : i + batch_size]) for i in range(0, len(tasks), batch_size)]
+    return _batched(iter(tasks), batch_size)
 
 
-def local_pool(evaluator: Evaluator, workers: int):
-    """Local worker processes for :func:`run_local`, started now, each running the evaluator's
-    ``prepare()`` (if it has one) while the caller goes on (:func:`rlv_mujoco.parallel.process_pool`)."""
-    return process_pool(workers, getattr(evaluator, "prepare", None))
+def _batched(tasks: Iterator[Task], size: int) -> Iterator[list]:
+    while batch := list(itertools.islice(tasks, size)):
+        yield batch
 
 
-def run_local(
+def evaluator_executor(evaluator: Evaluator, workers: int | None = None, scheduler: Any = None) -> Executor:
+    """An :class:`~rlv_mujoco.execution.Executor` for ``evaluator``: its local workers run the
+    evaluator's ``prepare()`` (if it has one) as they start."""
+    return Executor(workers, scheduler, getattr(evaluator, "prepare", None))
+
+
+def local_pool(evaluator: Evaluator, workers: int) -> Executor:
+    """Local worker processes for ``evaluator``, started now (they import while the caller goes
+    on); a context manager."""
+    return evaluator_executor(evaluator, workers).start()
+
+
+def run_batches(
     evaluator: Evaluator,
     raw_config: dict,
-    batches: Sequence[Sequence[Task]],
-    workers: int | None = None,
-    pool: ProcessPoolExecutor | None = None,
+    batches: Iterable[Sequence[Task]],
+    executor: Executor,
 ) -> Iterator[tuple[int, dict, list]]:
-    """Evaluate the batches on a local pool of ``workers`` processes (default: one per CPU;
-    with 1, in this process; ``pool``: the processes of a :func:`local_pool` already started),
-    yielding each sample's result as its batch completes."""
-    workers = check_workers(default_workers() if workers is None else workers)
-    for _, results in map_batches(evaluate_batch, batches, args=(evaluator, raw_config), workers=workers,
-                                  pool=pool, prepare=getattr(evaluator, "prepare", None)):
+    """Evaluate the batches on ``executor`` (local processes or Dask), yielding each sample's
+    result as its batch completes."""
+    for _, results in executor.map(evaluate_batch, batches, args=(evaluator, raw_config)):
         yield from results
 
 
-def _import_dask():
-    try:
-        import distributed  # noqa: F401  (dask.distributed is a thin alias)
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise RlvError(
-            "scheduler: Dask is not installed; pip install 'rlv-mujoco[dask]' or run without --scheduler"
-        ) from None
-    return Client, LocalCluster, as_completed
+def run_local(evaluator: Evaluator, raw_config: dict, batches: Sequence[Sequence[Task]],
+              workers: int | None = None, executor: Executor | None = None) -> Iterator[tuple[int, dict, list]]:
+    """:func:`run_batches` on ``workers`` local processes (default: one per CPU; with 1, in this
+    process), or on ``executor``."""
+    with executing(executor, workers, None, getattr(evaluator, "prepare", None)) as run:
+        yield from run_batches(evaluator, raw_config, batches, run)
 
 
-@contextmanager
-def dask_client(scheduler: Any, workers: int | None = None):
-    """A Dask client: ``"local"`` starts a LocalCluster of ``workers`` single-threaded worker
-    processes (processes, because MuJoCo's physics callbacks are process-global); an address
-    (``tcp://host:8786``) connects to a running scheduler; a ``Client`` is used as it is."""
-    Client, LocalCluster, _ = _import_dask()
-    if isinstance(scheduler, Client):
-        yield scheduler
-        return
-    if not isinstance(scheduler, str) or not scheduler:
-        raise RlvError(f"scheduler: expected 'local' or an address like tcp://host:8786, got {scheduler!r}")
-    if scheduler == "local":
-        cluster = LocalCluster(
-            n_workers=workers or default_workers(),
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,  # the library does not print; nor should Dask for it
-        )
-        try:
-            with Client(cluster) as client:
-                yield client
-        finally:
-            cluster.close()
-        return
-    try:
-        client = Client(scheduler, timeout=10)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise RlvError(f"scheduler: cannot connect to {scheduler} ({exc})") from None
-    try:
-        yield client
-    finally:
-        client.close()
-
-
-def run_dask(
-    evaluator: Evaluator,
-    raw_config: dict,
-    batches: Sequence[Sequence[Task]],
-    client: Any,
-) -> Iterator[tuple[int, dict, list]]:
-    """Evaluate the batches on a Dask cluster through ``client``, yielding each sample's result
-    as its batch completes."""
-    _, _, as_completed = _import_dask()
-    if not batches:
-        return
-    # pure=False: equal inputs must still run (and a resumed run resubmits nothing done).
-    futures = [
-        client.submit(evaluate_batch, evaluator, raw_config, batch, pure=False) for batch in batches
-    ]
-    try:
-        for future in as_completed(futures):
-            yield from future.result()
-    finally:
-        client.cancel(futures)
+def run_dask(evaluator: Evaluator, raw_config: dict, batches: Sequence[Sequence[Task]],
+             client: Any) -> Iterator[tuple[int, dict, list]]:
+    """:func:`run_batches` on a Dask cluster through ``client`` (an address, "local" or a Client)."""
+    with Executor(scheduler=client) as run:
+        yield from run_batches(evaluator, raw_config, batches, run)
 
 
 # -- progress ---------------------------------------------------------------------------------

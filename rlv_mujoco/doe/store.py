@@ -42,7 +42,7 @@ import json
 import math
 import sqlite3
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -126,7 +126,7 @@ class SampleStore:
         self._columns: list[str] | None = None
 
     def _damaged(self, what: str) -> RlvError:
-        return RlvError(f"{self.path}: damaged DOE store ({what})")
+        return RlvError(f"{self.path}: damaged {self.kind} store ({what})")
 
     @contextlib.contextmanager
     def _reading(self):
@@ -338,37 +338,81 @@ class SampleStore:
         self, condition: str | None = None, status: str | None = None
     ) -> list[dict[str, Any]]:
         """Stored rows as dicts, ordered by (sample, condition); optionally filtered."""
+        return list(self.iter_results(condition, status))
+
+    def iter_results(self, condition: str | None = None, status: str | None = None, *,
+                     below: int | None = None, chunk: int = 5000) -> Iterator[dict[str, Any]]:
+        """:meth:`results` one at a time, read ``chunk`` rows at a time (memory flat for a store
+        of any size); ``below``: only samples numbered below it. Every row is checked against its
+        digest as it is read."""
         clauses, params = [], []
-        if condition is not None:
-            clauses.append("condition = ?")
-            params.append(condition)
-        if status is not None:
-            clauses.append("status = ?")
-            params.append(status)
+        for column, value in (("condition", condition), ("status", status)):
+            if value is not None:
+                clauses.append(f"{column} = ?")
+                params.append(value)
+        if below is not None:
+            clauses.append("sample < ?")
+            params.append(int(below))
         where = f" WHERE {' AND '.join(clauses)}" if clauses else ""
+        numeric_names = _numeric_columns().union(self.meta().get("names", ()))
         with self._reading():
-            cursor = self.connection.execute(
-                f"SELECT * FROM results{where} ORDER BY sample, condition", params
-            )
+            cursor = self.connection.execute(f"SELECT * FROM results{where} ORDER BY sample, condition", params)
             names = [d[0] for d in cursor.description]
-            rows = [dict(zip(names, row)) for row in cursor.fetchall()]
-        numeric = _numeric_columns().union(self.meta().get("names", ())).intersection(names)
-        for row in rows:
-            for column in numeric:
-                if isinstance(row[column], (str, bytes)):
-                    raise self._damaged(
-                        f"sample {row.get('sample')!r}, {row.get('condition')}: {column} is "
-                        f"{_short(str(row[column]))!r}, not a number"
-                    )
-        for row in rows:
-            stored = row.pop(DIGEST_COLUMN, None)
-            if stored != row_digest(row):
-                what = ("has no digest (written by an older rlv, or added by hand)" if stored is None
-                        else "was changed after it was stored (its digest differs)")
-                raise RlvError(
-                    f"{self.path}: the result of sample {row.get('sample')!r}, {row.get('condition')} {what}; "
-                    f"run the command that made the {self.kind} again, which computes such rows afresh")
-        return rows
+            numeric = numeric_names.intersection(names)
+            while values := cursor.fetchmany(chunk):
+                for row in (dict(zip(names, v)) for v in values):
+                    yield self._checked(row, numeric)
+
+    def _checked(self, row: dict[str, Any], numeric: Iterable[str]) -> dict[str, Any]:
+        for column in numeric:
+            if isinstance(row[column], (str, bytes)):
+                raise self._damaged(
+                    f"sample {row.get('sample')!r}, {row.get('condition')}: {column} is "
+                    f"{_short(str(row[column]))!r}, not a number"
+                )
+        stored = row.pop(DIGEST_COLUMN, None)
+        if stored != row_digest(row):
+            what = ("has no digest (written by an older rlv, or added by hand)" if stored is None
+                    else "was changed after it was stored (its digest differs)")
+            raise RlvError(
+                f"{self.path}: the result of sample {row.get('sample')!r}, {row.get('condition')} {what}; "
+                f"run the command that made the {self.kind} again, which computes such rows afresh")
+        return row
+
+    def done_samples(self, start: int, stop: int) -> set[int]:
+        """The samples numbered ``start`` to ``stop - 1`` that have a stored row."""
+        if not self.columns():
+            return set()
+        return {row[0] for row in self._query("SELECT DISTINCT sample FROM results WHERE sample >= ? AND sample < ?",
+                                              (int(start), int(stop)))}
+
+    def count_done(self, below: int) -> int:
+        """How many samples numbered below ``below`` have a stored row."""
+        if not self.columns():
+            return 0
+        return int(self._query("SELECT COUNT(DISTINCT sample) FROM results WHERE sample < ?", (int(below),))[0][0])
+
+    def plan_rows(self, start: int, stop: int) -> np.ndarray:
+        """The plan's points numbered ``start`` to ``stop - 1`` that it holds, in order (fewer
+        rows when the plan ends before ``stop``)."""
+        names = self.meta().get("names")
+        if names is None:
+            raise RlvError(f"{self.path}: holds no {self.kind} plan")
+        rows = self._query(f"SELECT sample, {', '.join(_quote(n) for n in names)} FROM samples "
+                           "WHERE sample >= ? AND sample < ? ORDER BY sample", (int(start), int(stop)))
+        numbers = [row[0] for row in rows]
+        if numbers != list(range(start, start + len(rows))):
+            missing = sorted(set(range(start, numbers[-1])) - set(numbers))
+            raise self._damaged(f"the plan has {len(rows)} of its samples {start} to {numbers[-1]}: sample"
+                                f"{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing[:5]))}"
+                                f"{' ...' if len(missing) > 5 else ''} missing")
+        try:
+            points = np.array([row[1:] for row in rows], dtype=float).reshape(len(rows), len(names))
+        except ValueError:
+            raise self._damaged("the plan holds values that are not numbers") from None
+        if not np.all(np.isfinite(points)):
+            raise self._damaged("the plan holds values that are not finite numbers")
+        return points
 
     def untrusted(self) -> list[tuple[int, str]]:
         """The (sample, condition) pairs whose stored row does not match its digest, or has none."""
@@ -410,14 +454,16 @@ class SampleStore:
         """Write every result row to a CSV file (default ``DIR/doe.csv`` for a DOE) and return its path."""
         path = Path(path) if path is not None else self.out_dir / self.csv_name
         columns = [c for c in self.columns() if c != DIGEST_COLUMN]
-        rows = self._query(f"SELECT {', '.join(map(_quote, columns))} FROM results ORDER BY sample, condition")
         tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "w", newline="") as handle:
+        with open(tmp, "w", newline="") as handle, self._reading():
             writer = csv.writer(handle)
             writer.writerow(columns)
-            for row in rows:
-                writer.writerow(["" if v is None else repr(v) if isinstance(v, float) else v
-                                 for v in row])
+            cursor = self.connection.execute(
+                f"SELECT {', '.join(map(_quote, columns))} FROM results ORDER BY sample, condition")
+            while rows := cursor.fetchmany(5000):  # a store of any size, in flat memory
+                for row in rows:
+                    writer.writerow(["" if v is None else repr(v) if isinstance(v, float) else v
+                                     for v in row])
         tmp.replace(path)  # never a half-written CSV under the real name
         return path
 

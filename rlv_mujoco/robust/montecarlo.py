@@ -23,7 +23,7 @@ import time
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 from scipy.stats import spearmanr
@@ -32,7 +32,7 @@ from ..conditions import OPTIONAL_RUN_KEYS, RUN_KEYS, conditions_to_toml, run_co
 from ..config import CONDITION_DIMENSIONS, Config, apply_design, design_vector
 from ..doe import evaluate_into, evaluator_name
 from ..doe.evaluate import evaluate_sample, flatten_response
-from ..doe.runners import dask_client, local_pool
+from ..execution import Executor, executing
 from ..doe.store import SampleStore
 from ..errors import ConfigError, GeometryError, RlvError
 from ..geometry import geometry
@@ -48,6 +48,20 @@ LABEL = "dispersed"  # the condition column of every stored landing
 POINT_NAMES = CONDITION_DIMENSIONS + ("duration",)
 SAMPLER = "pcg64 rows of 8 uniforms, inverse CDF of each truncated marginal"
 Progress = Callable[[int, int], None]
+
+#: Landings drawn, planned and queued at a time: all a Monte Carlo holds of its plan, whatever
+#: its size (the executor holds two batches per worker of them in flight).
+CHUNK = 10_000
+#: The most landings one Monte Carlo takes: the store holds each on disk (docs/robust.md says
+#: how much), nothing of them stays in memory.
+MAX_SAMPLES = 100_000_000
+#: A result carries its landing rows (``records``) up to this many landings; beyond, the store has them.
+RECORDS_KEPT = 10_000
+#: DIR/montecarlo.csv is written for at most this many landings (about 1 kB of text each).
+CSV_LANDINGS = 1_000_000
+#: The influence of the condition dimensions is ranked on the first this many trusted landings.
+INFLUENCE_LANDINGS = 100_000
+RESPONSES_RANKED = tuple(dict.fromkeys(r.response for r in REQUIREMENTS.values()))
 
 
 class MonteCarloStore(SampleStore):
@@ -127,8 +141,8 @@ def design_config(cfg: Config, design_file: str | Path | None) -> Config:
 
 
 def land_conditions(cfg: Config, conditions: Sequence[Mapping[str, Any]] | np.ndarray, *,
-                    design: Mapping[str, float] | None = None, workers: int = 1, pool=None,
-                    progress: Progress | None = None) -> list[dict]:
+                    design: Mapping[str, float] | None = None, workers: int = 1,
+                    executor: Executor | None = None, progress: Progress | None = None) -> list[dict]:
     """Real landings of one design (``cfg``, with ``design`` applied if given) in a batch of
     conditions: condition dicts, or an (n, 8) array in CONDITION_DIMENSIONS order (e.g. from
     :func:`~.dispersion.to_physical`; duration from [condition_space], else 1 s). Returns
@@ -138,7 +152,7 @@ def land_conditions(cfg: Config, conditions: Sequence[Mapping[str, Any]] | np.nd
     if isinstance(conditions, np.ndarray):
         duration = cfg.condition_space.duration if cfg.condition_space is not None else DEFAULT_DURATION
         conditions = as_conditions(conditions, duration)
-    records = run_conditions(cfg, conditions, workers=workers, pool=pool, progress=progress)
+    records = run_conditions(cfg, conditions, workers=workers, executor=executor, progress=progress)
     return [{**r, "modes": list(failure_modes(r, cfg.requirements))} for r in records]
 
 
@@ -199,26 +213,48 @@ class MonteCarloResult:
             "one per requirement: the landing with the least margin (docs/robust.md)."))
 
 
-def summarise(cfg: Config, records: Sequence[Mapping[str, Any]], *, target: float, seed: int,
-              looks: Sequence[Look], planned: int, confidence: float = CONFIDENCE) -> MonteCarloResult:
-    """The statistics of stored landing rows (one per sample, in sample order)."""
+def summarise(cfg: Config, records: Iterable[Mapping[str, Any]], *, target: float, seed: int,
+              looks: Sequence[Look], planned: int, confidence: float = CONFIDENCE,
+              keep: int = RECORDS_KEPT) -> MonteCarloResult:
+    """The statistics of stored landing rows (one per sample, in sample order), read once, in
+    flat memory: the result keeps the rows themselves only for at most ``keep`` landings, and
+    ranks the dimensions' influence on the first :data:`INFLUENCE_LANDINGS` trusted ones."""
     req = cfg.requirements
-    verdicts = [failure_modes(r, req) for r in records]
-    n, k = len(records), sum(1 for v in verdicts if v)
+    n = k = 0
+    modes = {m: 0 for m in FAILURE_MODES}
+    worst: dict[str, tuple[float, dict]] = {}
+    untrusted, kept, ranked = [], [], []
+    for r in records:
+        verdict = failure_modes(r, req)
+        n += 1
+        k += bool(verdict)
+        for m in verdict:
+            modes[m] += 1
+        if "untrusted" in verdict:
+            if len(untrusted) < 20:
+                untrusted.append({"sample": r["sample"], "error": r.get("error") or f"outcome {r.get('outcome')}"})
+        else:
+            for name, requirement in REQUIREMENTS.items():
+                margin = requirement.margin(float(r[requirement.response]), req)
+                if name not in worst or margin < worst[name][0]:
+                    worst[name] = (margin, dict(r))
+            if len(ranked) < INFLUENCE_LANDINGS:
+                ranked.append({key: r[key] for key in (*CONDITION_DIMENSIONS, *RESPONSES_RANKED)})
+        if kept is not None:
+            kept.append(dict(r))
+            if len(kept) > keep:
+                kept = None
     low, high = clopper_pearson(k, n, confidence)
     last = looks[-1] if looks else decide(k, n, target, 1, confidence)
-    worst, worst_runs = worst_landings(cfg, records, seed)
+    tables, runs = worst_landings(cfg, [record for _, record in worst.values()], seed)
     return MonteCarloResult(
         samples=n, planned=planned, failures=k, p_fail=k / n if n else float("nan"),
         p_fail_low=low, p_fail_high=high, p_fail_upper=upper_bound(k, n, confidence), target=target,
-        meets_target=last.verdict == "meets", verdict=last.verdict,
-        modes={m: sum(1 for v in verdicts if m in v) for m in FAILURE_MODES},
-        worst=worst, worst_runs=worst_runs, seed=seed,
-        looks=list(looks), design=design_vector(cfg), influence=influence(cfg, records),
-        untrusted=[{"sample": r["sample"], "error": r.get("error") or f"outcome {r.get('outcome')}"}
-                   for r, v in zip(records, verdicts) if "untrusted" in v][:20],
-        samples_for_no_failure=samples_for_no_failure(target, confidence), confidence=confidence,
-        records=[dict(r) for r in records],
+        meets_target=last.verdict == "meets", verdict=last.verdict, modes=modes,
+        worst=tables, worst_runs=runs, seed=seed,
+        looks=list(looks), design=design_vector(cfg), influence=influence(cfg, ranked, trusted=True),
+        untrusted=untrusted, samples_for_no_failure=samples_for_no_failure(target, confidence),
+        confidence=confidence, records=kept or [],
     )
 
 
@@ -257,12 +293,14 @@ def feature(records: Sequence[Mapping[str, Any]], dim: str) -> np.ndarray:
     return x
 
 
-def influence(cfg: Config, records: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, float | None]]:
+def influence(cfg: Config, records: Sequence[Mapping[str, Any]],
+              trusted: bool = False) -> dict[str, dict[str, float | None]]:
     """Spearman rank correlation of each condition dimension (:func:`feature`) with each
-    requirement's margin over the trusted landings: ``{"stroke": {"pitch_deg": -0.61, ...}, ...}``
+    requirement's margin over the trusted landings (``trusted``: ``records`` are only those, and
+    need hold only the dimensions and the responses): ``{"stroke": {"pitch_deg": -0.61, ...}, ...}``
     (None for a dimension that does not vary, or fewer than 3 landings)."""
     req = cfg.requirements
-    ok = [r for r in records if "untrusted" not in failure_modes(r, req)]
+    ok = list(records) if trusted else [r for r in records if "untrusted" not in failure_modes(r, req)]
     out: dict[str, dict[str, float | None]] = {}
     for name, requirement in REQUIREMENTS.items():
         margin = np.array([requirement.margin(float(r[requirement.response]), req) for r in ok])
@@ -278,45 +316,31 @@ def influence(cfg: Config, records: Sequence[Mapping[str, Any]]) -> dict[str, di
 # --- running ---------------------------------------------------------------------------------
 
 
-def _prepare_plan(store: MonteCarloStore, expected: dict, points: np.ndarray) -> None:
-    """Start a new Monte Carlo in the store, or check and extend the one it holds."""
-    if not store.meta():
-        store.initialise({**expected, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}, POINT_NAMES, points)
-        return
-    store.check_resume(expected)
-    _, stored = store.plan()
-    store.forget_untrusted()  # landings edited since stored (an a_max set by hand): landed again
-    common = min(len(stored), len(points))
-    if not np.array_equal(stored[:common], points[:common]):
-        raise RlvError(f"{store.out_dir}: its landings are not those of seed {expected['seed']} "
+def _plan_chunk(store: MonteCarloStore, cfg: Config, seed: int, duration: float, start: int, stop: int) -> np.ndarray:
+    """Landings ``start`` to ``stop - 1`` of the seed, checked against the plan the store holds
+    and appended to it where it ends (the plan grows chunk by chunk as the landings are queued)."""
+    points = np.column_stack([sample_points(cfg.dispersion, stop, seed, start), np.full(stop - start, duration)])
+    stored = store.plan_rows(start, stop)
+    if not np.array_equal(stored, points[: len(stored)]):
+        raise RlvError(f"{store.out_dir}: its landings are not those of seed {seed} "
                        "(the store was changed); use another output directory")
-    if len(points) > len(stored):
+    if len(stored) < len(points):
+        if store.sample_count() != start + len(stored):
+            raise RlvError(f"{store.out_dir}: damaged Monte Carlo store (its plan has a gap before sample {start})")
         store.add_samples(points[len(stored):])
+    return points
 
 
-class _Workers:
-    """Local worker processes or a Dask client, started when first needed, closed with the stack."""
-
-    def __init__(self, stack: ExitStack, evaluator, workers: int, scheduler: Any):
-        self.stack, self.evaluator, self.workers, self.scheduler = stack, evaluator, workers, scheduler
-        self.pool = self.client = None
-
-    def run(self, store, raw: dict, tasks: list, **kwargs) -> int:
-        if not tasks:
-            return 0
-        if self.scheduler is not None and self.client is None:
-            self.client = self.stack.enter_context(dask_client(self.scheduler, self.workers))
-        if self.scheduler is None and self.pool is None and self.workers > 1:
-            self.pool = self.stack.enter_context(local_pool(self.evaluator, self.workers))
-        return evaluate_into(store, self.evaluator, raw, tasks, workers=self.workers, pool=self.pool,
-                             client=self.client, **kwargs)
-
-
-#: The most landings one Monte Carlo takes. It plans and summarises every landing in memory:
-#: about 6 kB each (measured: 0.7 kB of planned task, 3 kB of stored row read back, 1.6 kB of
-#: its copy in the result), so 6 GB at the cap; and 10^6 landings of 1 s are some 40 hours on
-#: two cores. More is refused at once rather than ending in a MemoryError after the plan.
-MAX_SAMPLES = 1_000_000
+def _tasks(store: MonteCarloStore, cfg: Config, seed: int, duration: float, start: int, stop: int):
+    """The landings ``start`` to ``stop - 1`` not yet stored, as tasks, drawn :data:`CHUNK` at a
+    time (a generator: the executor pulls them as it has room)."""
+    for low in range(start, stop, CHUNK):
+        high = min(stop, low + CHUNK)
+        points = _plan_chunk(store, cfg, seed, duration, low, high)
+        done = store.done_samples(low, high)
+        for i in range(low, high):
+            if i not in done:
+                yield i, dict(zip(POINT_NAMES, map(float, points[i - low]))), [LABEL]
 
 
 def check_samples(samples: Any, where: str = "samples") -> int:
@@ -325,8 +349,7 @@ def check_samples(samples: Any, where: str = "samples") -> int:
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ConfigError(f"{where}: must be a whole number >= 1, got {samples!r}")
     if samples > MAX_SAMPLES:
-        raise ConfigError(f"{where}: a Monte Carlo takes at most {MAX_SAMPLES} landings (it holds each in "
-                          f"memory, about 6 kB: {6e3 * float(samples) / 1e9:.3g} GB for {samples}), got {samples}")
+        raise ConfigError(f"{where}: a Monte Carlo takes at most {MAX_SAMPLES} landings, got {samples}")
     return int(samples)
 
 
@@ -360,10 +383,16 @@ def run_montecarlo(
     evaluator: Callable = evaluate_landing,
     batch_size: int | None = None,
     progress: Progress | None = None,
+    executor: Executor | None = None,
 ) -> MonteCarloResult:
     """Land ``cfg`` (its own design) ``samples`` times, drawn from ``cfg.dispersion`` with
     ``seed``, stored in ``out_dir`` (resumed if it holds this Monte Carlo; a temporary directory
-    if None), on ``workers`` local processes or Dask (``scheduler``: "local" or an address).
+    if None), on ``workers`` local processes or Dask (``scheduler``: "local" or an address), or
+    on ``executor`` (:class:`rlv_mujoco.execution.Executor`, its owner's).
+
+    The landings are drawn :data:`CHUNK` at a time from the seed and stored as they finish, so a
+    Monte Carlo of any size (up to :data:`MAX_SAMPLES`) runs in flat memory; DIR/montecarlo.csv
+    is written for at most :data:`CSV_LANDINGS` landings (beyond, the SQLite store holds them).
 
     ``target``: the failure probability to meet (default requirements.failure_probability_max).
     ``looks``: the planned sample counts of sequential stopping (:func:`~.stats.planned_looks`;
@@ -374,7 +403,6 @@ def run_montecarlo(
     start = time.perf_counter()
     target, looks = _check_arguments(cfg, samples, target, looks, workers, evaluator)
     duration = cfg.condition_space.duration if cfg.condition_space is not None else DEFAULT_DURATION
-    points = np.column_stack([sample_points(cfg.dispersion, samples, seed), np.full(samples, duration)])
     expected = {"kind": "montecarlo", "design": design_vector(cfg), "dispersion": cfg.raw["dispersion"],
                 "seed": int(seed), "duration": duration, "sampler": SAMPLER,
                 "evaluator": evaluator_name(evaluator), "config_digest": cfg.digest(),
@@ -387,27 +415,30 @@ def run_montecarlo(
         else:
             kept = str(out_dir)
         store = stack.enter_context(MonteCarloStore(out_dir))
-        _prepare_plan(store, expected, points)
-        runner = _Workers(stack, evaluator, workers, scheduler)
-        done = {sample for sample, _ in store.done() if sample < samples}
+        if not store.meta():
+            store.initialise({**expected, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}, POINT_NAMES,
+                             np.empty((0, len(POINT_NAMES))))
+        else:
+            store.check_resume(expected)
+            store.forget_untrusted()  # landings edited since stored (an a_max set by hand): landed again
+        run = stack.enter_context(executing(executor, workers, scheduler, getattr(evaluator, "prepare", None)))
         if progress is not None:
-            progress(len(done), samples)
-        evaluated, decisions = 0, []
+            progress(store.count_done(samples), samples)
+        evaluated, decisions, previous = 0, [], 0
         for n in looks:
-            tasks = [(i, dict(zip(POINT_NAMES, map(float, points[i]))), [LABEL])
-                     for i in range(n) if i not in done]
-            evaluated += runner.run(store, raw, tasks, batch_size=batch_size, progress=progress,
-                                    done=len(done), total=samples)
-            done |= {task[0] for task in tasks}
-            rows = [r for r in store.results() if r["sample"] < n]
-            k = sum(1 for r in rows if failure_modes(r, cfg.requirements))
+            done = store.count_done(samples)
+            evaluated += evaluate_into(store, evaluator, raw, _tasks(store, cfg, seed, duration, previous, n),
+                                       executor=run, pending=n - store.count_done(n), batch_size=batch_size,
+                                       progress=progress, done=done, total=samples)
+            previous = n
+            k = sum(1 for r in store.iter_results(below=n) if failure_modes(r, cfg.requirements))
             decisions.append(decide(k, n, target, len(looks), confidence))
             if decisions[-1].verdict != "undecided":
                 break
-        if kept is not None:
+        if kept is not None and n <= CSV_LANDINGS:
             store.to_csv()  # DIR/montecarlo.csv: every landing, for a spreadsheet
-    result = summarise(cfg, rows, target=target, seed=seed, looks=decisions, planned=samples,
-                       confidence=confidence)
+        result = summarise(cfg, store.iter_results(below=n), target=target, seed=seed, looks=decisions,
+                           planned=samples, confidence=confidence)
     result.out_dir, result.evaluated = kept, evaluated
     result.wall_time = time.perf_counter() - start
     return result

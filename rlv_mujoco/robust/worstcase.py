@@ -37,7 +37,8 @@ from ..config import CONDITION_DIMENSIONS, Config, ConditionSpace, design_vector
 from ..errors import ConfigError, GeometryError, RlvError
 from ..geometry import geometry
 from ..landing import load_compiled_laws
-from ..parallel import check_workers, process_pool
+from ..execution import Executor
+from ..parallel import check_workers
 from .dispersion import as_conditions
 from .montecarlo import DATABASE_NAME, MonteCarloStore
 from .verdict import REQUIREMENTS, failure_modes
@@ -250,11 +251,13 @@ def worst_case(
     seed: int = 0,
     lander: Lander | None = None,
     progress: Progress | None = None,
+    scheduler: Any = None,
 ) -> WorstCaseResult:
     """The worst landing of ``cfg`` (its own design) inside ``cfg.condition_space`` for each of
     ``requirements`` (module docstring). ``store_dir``: a Monte Carlo of :func:`run_montecarlo`
     whose worst landings seed the search. ``lander(conditions) -> records``: the landings
-    (default: real ones on ``workers`` processes; a test can inject a cheap one)."""
+    (default: real ones on ``workers`` processes, or Dask with ``scheduler``; a test can inject a
+    cheap one)."""
     start = time.perf_counter()
     space = cfg.condition_space
     if space is None:
@@ -291,7 +294,7 @@ def worst_case(
         seeds = np.array([fold_into_space(p, space, turns, mirror) for p in seeds]).reshape(-1, len(CONDITION_DIMENSIONS))
     budget = len(corners) + len(seeds) + len(requirements) * popsize * maxiter
     rng = np.random.default_rng(seed)
-    with _lander(cfg, lander, workers) as land:
+    with _lander(cfg, lander, workers, scheduler) as land:
         landings = _Landings(land, space.duration, progress, budget)
         landings.land(corners, "corner")
         landings.land(seeds, "montecarlo")
@@ -320,17 +323,14 @@ def _worst_of(landings: _Landings, cfg: Config, requirement, asked: int) -> Wors
 
 
 @contextmanager
-def _lander(cfg: Config, lander: Lander | None, workers: int) -> Iterator[Lander]:
-    """The landings: the injected ``lander``, or run_conditions on a process pool kept for the
-    whole search (workers > 1) or in this process."""
+def _lander(cfg: Config, lander: Lander | None, workers: int, scheduler: Any = None) -> Iterator[Lander]:
+    """The landings: the injected ``lander``, or run_conditions on one executor kept for the
+    whole search (local processes, or Dask)."""
     if lander is not None:
         yield lander
         return
     geo = geometry(cfg)
     if not geo.valid:  # every landing would fail for the same reason: say it once
         raise GeometryError(f"invalid leg topology: {geo.reason}")
-    if workers == 1:
-        yield lambda conditions: run_conditions(cfg, conditions)
-        return
-    with process_pool(workers, load_compiled_laws) as pool:
-        yield lambda conditions: run_conditions(cfg, conditions, workers=workers, pool=pool)
+    with Executor(workers, scheduler, load_compiled_laws) as executor:
+        yield lambda conditions: run_conditions(cfg, conditions, executor=executor)

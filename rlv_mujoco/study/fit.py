@@ -43,6 +43,7 @@ from scipy.spatial import cKDTree
 from ..doe import DoeStore, make_plan, run_doe
 from ..errors import RlvError
 from ..numeric import finite_or_none
+from ..execution import Executor, executing
 from ..parallel import default_workers
 from ..responses import response, surrogate_names
 from ..surrogate import RBFSurrogate, SurrogateSet, accuracy
@@ -234,8 +235,8 @@ def _check_fresh(plan_X: np.ndarray, fresh_X: np.ndarray, bounds: np.ndarray) ->
 
 
 def _validation(study: StudyDir, data: TrainingData, cfg, validate: int, seed: int, workers: int | None,
-                progress: Callable | None, evaluator: Callable | None, exclude_unstable: bool
-                ) -> tuple[TrainingData, dict[str, Any]]:
+                progress: Callable | None, evaluator: Callable | None, exclude_unstable: bool,
+                executor: Executor | None = None) -> tuple[TrainingData, dict[str, Any]]:
     """The fresh designs simulated for real (DIR/validation/n<N>-seed<S>, reused on rerun)."""
     if cfg is None:
         cfg = study.config()
@@ -246,7 +247,7 @@ def _validation(study: StudyDir, data: TrainingData, cfg, validate: int, seed: i
     fresh_plan = make_plan(cfg.design_space, validate, seed)
     nearest = _check_fresh(data.X, fresh_plan.points, data.bounds)
     valid_dir = study.file(VALIDATION) / f"n{validate}-seed{seed}"
-    summary = run_doe(cfg, valid_dir, validate, conditions=data.conditions, workers=workers,
+    summary = run_doe(cfg, valid_dir, validate, conditions=data.conditions, workers=workers, executor=executor,
                       seed=seed, evaluator=evaluator or _evaluator_for(data.meta), progress=progress)
     test = _read_store(valid_dir, exclude_unstable)
     if not np.array_equal(test.X, fresh_plan.points):
@@ -290,12 +291,16 @@ def fit_doe(
     evaluator: Callable | None = None,
     exclude_unstable: bool = True,
     estimator: RBFSurrogate | None = None,
+    scheduler: Any = None,
+    executor: Executor | None = None,
 ) -> FitReport:
     """Fit, save and validate the surrogates of the DOE in ``doe_dir`` (module docstring).
 
     validate : fresh designs simulated for the test scores (0: none, CV scores only).
     seed : seed of the validation designs (default: the DOE's seed + 1; the DOE's own is refused).
     workers : processes for the fits and the validation simulations (default: one per CPU).
+    scheduler, executor : where the validation landings run instead: Dask (``scheduler``,
+        "local" or an address), or an :class:`~rlv_mujoco.execution.Executor` (a study's).
     progress : ``progress(done, total)`` over the validation samples.
     cfg : the DOE's config (default: :meth:`rlv_mujoco.study.directory.StudyDir.config`, the one the DOE
         recorded; a config given is checked against the DOE's digest).
@@ -324,8 +329,9 @@ def fit_doe(
     actual: dict[str, np.ndarray] = {}
     predicted: dict[str, np.ndarray] = {}
     if validate:
-        test, record = _validation(study, data, cfg, validate, seed, workers, progress, evaluator,
-                                   exclude_unstable)
+        with executing(executor, workers, scheduler) as run:
+            test, record = _validation(study, data, cfg, validate, seed, workers, progress, evaluator,
+                                       exclude_unstable, run)
         predictions = surrogates.predict(test.X)
         for name in surrogates.response_names:
             keep = np.isfinite(test.responses[name])

@@ -15,10 +15,13 @@ import platform
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
+from ..compiled_laws import load_compiled_laws
 from ..config import Config
 from ..doe import default_conditions, run_doe
 from ..errors import ConfigError, RlvError
+from ..execution import Executor, executing
 from ..optim.landing_problem import front_igd
 from ..progress import Phases, no_phases
 from ..resources import INIT_HINT
@@ -47,8 +50,8 @@ class _Run:
     """One `rlv reproduce`: the study, its settings, what it reused, each step's wall time."""
 
     def __init__(self, cfg: Config, out_dir: str | Path, settings: Settings, workers: int | None,
-                 log: Callable[[str], None] | None):
-        self.cfg, self.settings, self.workers = cfg, settings, workers
+                 log: Callable[[str], None] | None, executor: Executor):
+        self.cfg, self.settings, self.workers, self.executor = cfg, settings, workers, executor
         self.study = StudyDir(out_dir)
         self.study.path.mkdir(parents=True, exist_ok=True)
         self.say = log or (lambda message: None)
@@ -66,7 +69,7 @@ class _Run:
     def doe(self, seed: int, progress: Callable | None) -> dict:
         self.say(f"DOE: {self.settings.samples} samples")
         doe = self.timed("doe", lambda: run_doe(self.cfg, self.study.path, self.settings.samples,
-                                                workers=self.workers, seed=seed, progress=progress))
+                                                executor=self.executor, seed=seed, progress=progress))
         if doe["evaluated"] == 0:
             self.reused.append(DOE)
         else:  # the DOE's time summed over the runs that evaluated samples (it may be resumed)
@@ -93,7 +96,7 @@ class _Run:
         self.say(f"surrogates: fit and validate on {settings.validate} fresh designs")
         start = time.perf_counter()
         report = fit_doe(study.path, validate=settings.validate, workers=self.workers, progress=progress,
-                         cfg=self.cfg)
+                         cfg=self.cfg, executor=self.executor)
         self.state["fit_wall_time"] = time.perf_counter() - start
         write_json(study.file(STATE), self.state)
         draw_fit_figure(report)
@@ -117,12 +120,24 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
               workers: int | None = None, seed: int = 0, co_seed: int = 1,
               simulator: Callable | None = None, log: Callable[[str], None] | None = None,
               progress: Phases | None = None,
-              robust: RobustSettings | None = None) -> ReproduceSummary:
+              robust: RobustSettings | None = None, scheduler: Any = None,
+              executor: Executor | None = None) -> ReproduceSummary:
     """The whole study into ``out_dir`` (module docstring); returns the summary also written to
     DIR/reproduce.json, and writes DIR/report.md. ``progress``: the phases of the work
-    (rlv_mujoco.progress); ``robust``: the robust stage's settings (None: no robust stage)."""
+    (rlv_mujoco.progress); ``robust``: the robust stage's settings (None: no robust stage).
+    The landings of the DOE, the fit's validation and the robust stage run on ``executor``
+    (:class:`rlv_mujoco.execution.Executor`), else on ``workers`` local processes or on Dask
+    (``scheduler``: "local" or an address); the fits and the CO's subject solves on ``workers``
+    local processes, the verification's few landings here."""
     check_robust_stage(cfg, robust)
-    run = _Run(cfg, out_dir, settings, workers, log)
+    with executing(executor, workers, scheduler, load_compiled_laws) as where:
+        return _reproduce(_Run(cfg, out_dir, settings, workers, log, where), seed, co_seed, simulator, progress,
+                          robust)
+
+
+def _reproduce(run: _Run, seed: int, co_seed: int, simulator: Callable | None, progress: Phases | None,
+               robust: RobustSettings | None) -> ReproduceSummary:
+    cfg, settings, workers = run.cfg, run.settings, run.workers
     study, say, reused, timed = run.study, run.say, run.reused, run.timed
     started = time.perf_counter()
     say("baseline: geometry and both critical landings")
@@ -149,7 +164,7 @@ def reproduce(cfg: Config, out_dir: str | Path, *, settings: Settings = FULL,
         say("robust design across the touchdown dispersion (a search on real landings over common touchdowns, "
             "acceptance by a fresh Monte Carlo)")
         robust_result = timed("robust", lambda: robust_design(
-            study.path, settings=settings, robust=robust, workers=workers, log=say,
+            study.path, settings=settings, robust=robust, workers=workers, executor=run.executor, log=say,
             start=studies[robust.algorithm], reused=reused, progress=phases))
         draw_robust_figures(study.path, robust, robust_result)
     igd = {algorithm: front_igd(studies[algorithm].optimum.F, aao.F) for algorithm in ALGORITHMS}

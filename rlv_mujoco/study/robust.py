@@ -40,9 +40,6 @@ types live in study.results; its figures are drawn by study.report.draw_robust_f
 
 from __future__ import annotations
 
-from __future__ import annotations
-
-import contextlib
 import json
 import time
 from collections.abc import Callable, Mapping
@@ -56,7 +53,8 @@ from ..errors import RlvError
 from ..geometry import geometry
 from ..compiled_laws import load_compiled_laws
 from ..numeric import jsonable
-from ..parallel import check_workers, default_workers, process_pool
+from ..execution import Executor, executing
+from ..parallel import check_workers, default_workers
 from ..progress import Phases, no_phases
 from ..robust import MonteCarloResult, land_conditions, run_montecarlo
 from ..robust.rare import RARE_VERSION, design_failure_probability
@@ -92,12 +90,12 @@ _MONTECARLOS = {"montecarlo_baseline": "MC baseline", "montecarlo_start": "MC tw
 
 
 class RobustStage:
-    """The stage on one study (module docstring): its config, settings, workers (one process pool
-    for the whole stage), log, and the landings it made per part."""
+    """The stage on one study (module docstring): its config, settings, executor (local processes
+    or Dask, one for every landing of the stage), log, and the landings it made per part."""
 
-    def __init__(self, study: StudyDir, settings: Settings | None, robust: RobustSettings, workers: int,
+    def __init__(self, study: StudyDir, settings: Settings | None, robust: RobustSettings, executor: Executor,
                  log: Callable[[str], None], progress: Phases | None = None):
-        self.study, self.settings, self.robust, self.workers, self.say = study, settings, robust, workers, log
+        self.study, self.settings, self.robust, self.executor, self.say = study, settings, robust, executor, log
         self.phases = progress or no_phases
         self.cfg = study.config()
         if self.cfg.dispersion is None:
@@ -105,13 +103,12 @@ class RobustStage:
         self.target = float(self.cfg.requirements.failure_probability_max)
         self.root = study.file(ROBUST_DIR)
         self.root.mkdir(parents=True, exist_ok=True)
-        self.pool = None
         self.landings: dict[str, int] = {}
 
     # -- landings ---------------------------------------------------------------------------------
 
     def land(self, cfg, conditions: list[dict]) -> list[dict]:
-        return land_conditions(cfg, conditions, workers=self.workers, pool=self.pool)
+        return land_conditions(cfg, conditions, executor=self.executor)
 
     def count(self, part: str, n: int) -> None:
         self.landings[part] = self.landings.get(part, 0) + int(n)
@@ -120,7 +117,7 @@ class RobustStage:
         """A Monte Carlo of ``design`` in its own store (one per design and seed)."""
         out_dir = self.root / f"{prefix}_{digest(dict(design))[:8]}_seed{seed}"
         result = run_montecarlo(apply_design(self.cfg, design), samples, out_dir=out_dir, seed=seed,
-                                workers=self.workers, target=self.target,
+                                executor=self.executor, target=self.target,
                                 progress=self.phases(f"{_MONTECARLOS.get(prefix, prefix)} (seed {seed})",
                                                      "landings"))
         self.count(prefix, result.evaluated)
@@ -186,24 +183,20 @@ class RobustStage:
         beta, self._p_design = design_index(self.target, self.robust)
         base = start.baseline
         baseline = self.baseline_values(base)
-        with contextlib.ExitStack() as stack:
-            if self.workers > 1:  # one pool for every landing batch of the searches and estimates
-                self.pool = stack.enter_context(process_pool(self.workers, load_compiled_laws))
-            self.say("Monte Carlo of the baseline and of the two-condition optimum")
-            base_mc = self.montecarlo("montecarlo_baseline", design_vector(self.cfg), self.robust.compare_samples,
-                                      self.robust.compare_seed)
-            start_mc = None if start.chosen is None else self.montecarlo(
-                "montecarlo_start", start.chosen.design, self.robust.compare_samples, self.robust.compare_seed)
-            attempts, searches, stop, final = self.attempts(start, baseline)
-            if attempts:
-                final_design, accepted = dict(final.design), attempts[-1].acceptance
-            else:  # no design: the baseline is the final one, judged by the same rule
-                final_design = design_vector(self.cfg)
-                accepted = self.montecarlo("acceptance", final_design, self.robust.acceptance_samples,
-                                           self.robust.acceptance_seed).to_dict()
-            final_estimate = self.estimate("final", final_design)
-            base_estimate = self.estimate("baseline", design_vector(self.cfg))
-        self.pool = None
+        self.say("Monte Carlo of the baseline and of the two-condition optimum")
+        base_mc = self.montecarlo("montecarlo_baseline", design_vector(self.cfg), self.robust.compare_samples,
+                                  self.robust.compare_seed)
+        start_mc = None if start.chosen is None else self.montecarlo(
+            "montecarlo_start", start.chosen.design, self.robust.compare_samples, self.robust.compare_seed)
+        attempts, searches, stop, final = self.attempts(start, baseline)
+        if attempts:
+            final_design, accepted = dict(final.design), attempts[-1].acceptance
+        else:  # no design: the baseline is the final one, judged by the same rule
+            final_design = design_vector(self.cfg)
+            accepted = self.montecarlo("acceptance", final_design, self.robust.acceptance_samples,
+                                       self.robust.acceptance_seed).to_dict()
+        final_estimate = self.estimate("final", final_design)
+        base_estimate = self.estimate("baseline", design_vector(self.cfg))
         self.say(STOPS[stop])
         label = self.robust.algorithm.upper()
         geo = geometry(apply_design(self.cfg, final_design)).to_dict()
@@ -259,20 +252,24 @@ def _summary(label: str, start: OptimizeStudy, mc) -> DesignSummary:
 def robust_design(doe_dir: str | Path, *, settings: Settings, robust: RobustSettings = ROBUST_FULL,
                   workers: int | None = None, log: Callable[[str], None] | None = None,
                   start: OptimizeStudy | None = None, reused: list | None = None,
-                  progress: Phases | None = None) -> RobustStudy:
+                  progress: Phases | None = None, scheduler: Any = None,
+                  executor: Executor | None = None) -> RobustStudy:
     """The robust stage on the study in ``doe_dir`` (module docstring): DIR/robust.json.
 
     ``start``: the study's two-condition optimum, reported beside it and, with "two-condition" in
-    ``robust.starts``, a start of the search (default: `rlv optimize DIR`'s, computed or reused)."""
+    ``robust.starts``, a start of the search (default: `rlv optimize DIR`'s, computed or reused).
+    Its landings run on ``executor`` (a study's), else on ``workers`` local processes or Dask
+    (``scheduler``); the CO of the start on ``workers`` local processes."""
     workers = check_workers(default_workers() if workers is None else workers)
     study = StudyDir(doe_dir)
-    stage = RobustStage(study, settings, robust, workers, log or (lambda message: None), progress)
     if start is None:
         start = optimize_study(doe_dir, robust.algorithm, settings=settings, workers=workers, reused=reused)
-    inputs = {"config": stage.cfg.digest(), "baseline": start.baseline.design,
-              "start": None if start.chosen is None else start.chosen.design, "robust": robust.to_dict(),
-              "target": stage.target, "version": [STAGE_VERSION, SEARCH_VERSION, RARE_VERSION]}
-    result = study.cached(ROBUST_SUMMARY, RobustStudy, inputs, lambda: stage.run(start), reused=reused)
+    with executing(executor, workers, scheduler, load_compiled_laws) as run:
+        stage = RobustStage(study, settings, robust, run, log or (lambda message: None), progress)
+        inputs = {"config": stage.cfg.digest(), "baseline": start.baseline.design,
+                  "start": None if start.chosen is None else start.chosen.design, "robust": robust.to_dict(),
+                  "target": stage.target, "version": [STAGE_VERSION, SEARCH_VERSION, RARE_VERSION]}
+        result = study.cached(ROBUST_SUMMARY, RobustStudy, inputs, lambda: stage.run(start), reused=reused)
     write_design_file(result, study.file(DESIGN_FILE), stage.cfg.digest())
     return result
 
@@ -301,7 +298,7 @@ def stage_montecarlos(doe_dir: str | Path, robust: RobustSettings, result: Robus
                       ) -> dict[str, tuple[MonteCarloResult, str]]:
     """The Monte Carlos the stage ran with ``robust`` (name -> (result with its landings, the
     design's label)), read back from their stores: complete, so no landing is run."""
-    stage = RobustStage(StudyDir(doe_dir), None, robust, 1, lambda message: None)
+    stage = RobustStage(StudyDir(doe_dir), None, robust, Executor(1), lambda message: None)
     out = {"baseline": (stage.montecarlo("montecarlo_baseline", result.baseline.design, robust.compare_samples,
                                          robust.compare_seed), "baseline"),
            "robust": (stage.montecarlo("acceptance", result.final.design, robust.acceptance_samples,

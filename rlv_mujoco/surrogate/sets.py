@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import RlvError, damaged_file, read_json
 from ..numeric import r2_score
 
-from ..parallel import map_batches
+from ..execution import map_batches
 from .rbf import FILE_FORMAT, FILE_VERSION, RBFSurrogate, _as_bounds
 
 
