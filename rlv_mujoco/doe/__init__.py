@@ -253,9 +253,9 @@ def evaluate_into(
     count = len(tasks) if pending is None else pending
     batches = make_batches(tasks, executor.slots, batch_size, count=count)
     evaluated = 0
-    for sample, point, rows in run_batches(evaluator, raw_config, batches, executor):
-        store.add_sample_results(sample, point, rows)
-        evaluated += 1
+    for _, results in executor.map(evaluate_batch, batches, args=(evaluator, raw_config)):
+        store.add_results(results)  # a batch in one transaction: the driver's cost per landing
+        evaluated += len(results)
         if progress is not None:
             progress(done + evaluated, total)
     return evaluated

@@ -308,31 +308,36 @@ class SampleStore:
     ) -> int:
         """Store the rows of one sample in one transaction; pairs already stored are kept as
         they are (never duplicated). Returns the number of rows inserted."""
-        rows = [dict(r) for r in rows]
+        return self.add_results([(sample, design, rows)])
+
+    def add_results(self, samples: Iterable[tuple[int, Mapping[str, float], Iterable[Mapping[str, Any]]]]) -> int:
+        """Store the rows of several ``(sample, design, rows)`` in one transaction (a batch that came
+        back from a worker: one commit, not one per sample); pairs already stored are kept as they
+        are (never duplicated). Returns the number of rows inserted."""
         known = set(self.columns())
         inserted = 0
         with self._reading(), self.connection:
-            for row in rows:
-                for key in row:
-                    if key not in known:
-                        self.connection.execute(f"ALTER TABLE results ADD COLUMN {_quote(key)}")
-                        known.add(key)
-                        self._columns.append(key)
-                status = row.get("status", "ok")
-                if status not in STATUSES:
-                    raise RlvError(f"evaluator: status must be 'ok' or 'failed', got {status!r}")
-                values = {**row, **design, "sample": int(sample), "status": status}
-                values.pop(DIGEST_COLUMN, None)
-                values = {k: _scalar(v) for k, v in values.items()}
-                values[DIGEST_COLUMN] = row_digest(values)
-                keys = list(values)
-                sql = (
-                    f"INSERT OR IGNORE INTO results ({', '.join(map(_quote, keys))}) "
-                    f"VALUES ({', '.join('?' * len(keys))})"
-                )
-                cursor = self.connection.execute(sql, [values[k] for k in keys])
-                inserted += cursor.rowcount
+            for sample, design, rows in samples:
+                for row in rows:
+                    for key in row:
+                        if key not in known:
+                            self.connection.execute(f"ALTER TABLE results ADD COLUMN {_quote(key)}")
+                            known.add(key)
+                            self._columns.append(key)
+                    inserted += self._insert(sample, design, row)
         return inserted
+
+    def _insert(self, sample: int, design: Mapping[str, float], row: Mapping[str, Any]) -> int:
+        status = row.get("status", "ok")
+        if status not in STATUSES:
+            raise RlvError(f"evaluator: status must be 'ok' or 'failed', got {status!r}")
+        values = {**row, **design, "sample": int(sample), "status": status}
+        values.pop(DIGEST_COLUMN, None)
+        values = {k: _scalar(v) for k, v in values.items()}
+        values[DIGEST_COLUMN] = row_digest(values)
+        keys = list(values)
+        sql = f"INSERT OR IGNORE INTO results ({', '.join(map(_quote, keys))}) VALUES ({', '.join('?' * len(keys))})"
+        return self.connection.execute(sql, [values[k] for k in keys]).rowcount
 
     def results(
         self, condition: str | None = None, status: str | None = None

@@ -431,14 +431,16 @@ def run_montecarlo(
                                        executor=run, pending=n - store.count_done(n), batch_size=batch_size,
                                        progress=progress, done=done, total=samples)
             previous = n
-            k = sum(1 for r in store.iter_results(below=n) if failure_modes(r, cfg.requirements))
-            decisions.append(decide(k, n, target, len(looks), confidence))
-            if decisions[-1].verdict != "undecided":
+            # the statistics of the first n landings, read once: the look's verdict comes from them
+            result = summarise(cfg, store.iter_results(below=n), target=target, seed=seed, looks=decisions,
+                               planned=samples, confidence=confidence)
+            decisions.append(decide(result.failures, n, target, len(looks), confidence))
+            result.looks, result.verdict = list(decisions), decisions[-1].verdict
+            result.meets_target = result.verdict == "meets"
+            if result.verdict != "undecided":
                 break
         if kept is not None and n <= CSV_LANDINGS:
             store.to_csv()  # DIR/montecarlo.csv: every landing, for a spreadsheet
-        result = summarise(cfg, store.iter_results(below=n), target=target, seed=seed, looks=decisions,
-                           planned=samples, confidence=confidence)
     result.out_dir, result.evaluated = kept, evaluated
     result.wall_time = time.perf_counter() - start
     return result
