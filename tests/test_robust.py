@@ -588,3 +588,59 @@ def test_worstcase_cli_on_a_small_box(reference_path, tmp_path):
     import tomllib
 
     assert set(tomllib.loads(target.read_text())["conditions"]) == {"worstcase_acceleration"}
+
+
+def test_the_worst_case_search_seeds_from_a_stores_worst_landings(reference_cfg, tmp_path):
+    """montecarlo_seeds reads the store in one pass: its picks are, per requirement, the landings
+    of least margin (ties by sample number), worked out here from every row at once."""
+    from rlv_mujoco.robust.montecarlo import MonteCarloStore
+    from rlv_mujoco.robust.verdict import REQUIREMENTS, failure_modes
+    from rlv_mujoco.robust.worstcase import montecarlo_seeds
+
+    run_montecarlo(reference_cfg, 60, out_dir=tmp_path, seed=5, evaluator=toy_landing)
+    seeds, notes = montecarlo_seeds(tmp_path, reference_cfg, 3)
+    with MonteCarloStore(tmp_path) as store:
+        rows = [r for r in store.results() if "untrusted" not in failure_modes(r, reference_cfg.requirements)]
+    expected: list[int] = []
+    for requirement in REQUIREMENTS.values():
+        order = sorted(rows, key=lambda r: (requirement.margin(float(r[requirement.response]),
+                                                               reference_cfg.requirements), r["sample"]))
+        expected += [r["sample"] for r in order[:3] if r["sample"] not in expected]
+    by_sample = {r["sample"]: r for r in rows}
+    assert seeds.tolist() == [[float(by_sample[s][n]) for n in CONDITION_DIMENSIONS] for s in expected]
+    assert notes == []
+
+
+def test_a_monte_carlo_drawn_in_chunks_is_the_one_drawn_at_once(reference_cfg, tmp_path, monkeypatch):
+    """Landings are planned and queued CHUNK at a time: chunk boundaries change nothing, a run
+    cut at any landing resumes across them, and the plan in the store is the seed's."""
+    from rlv_mujoco.robust import montecarlo as mc
+    from rlv_mujoco.robust.montecarlo import MonteCarloStore
+
+    whole = run_montecarlo(reference_cfg, 45, out_dir=tmp_path / "whole", seed=4, evaluator=toy_landing)
+    monkeypatch.setattr(mc, "CHUNK", 7)
+    first = run_montecarlo(reference_cfg, 20, out_dir=tmp_path / "chunked", seed=4, evaluator=toy_landing)
+    assert first.evaluated == 20
+    with MonteCarloStore(tmp_path / "chunked") as store:  # as if killed mid-chunk: landings 9 and 12 lost
+        with store.connection:
+            store.connection.execute("DELETE FROM results WHERE sample IN (9, 12)")
+    chunked = run_montecarlo(reference_cfg, 45, out_dir=tmp_path / "chunked", seed=4, evaluator=toy_landing)
+    assert chunked.evaluated == 27  # the two lost, and 20..44
+    strip = lambda records: [{k: v for k, v in r.items() if k not in ("wall_time", "cpu_time")} for r in records]
+    assert strip(chunked.records) == strip(whole.records)
+    assert (chunked.failures, chunked.modes, chunked.worst) == (whole.failures, whole.modes, whole.worst)
+    with MonteCarloStore(tmp_path / "chunked") as a, MonteCarloStore(tmp_path / "whole") as b:
+        assert np.array_equal(a.plan()[1], b.plan()[1])
+        points = np.column_stack([sample_points(reference_cfg.dispersion, 45, seed=4), np.ones(45)])
+        assert np.array_equal(a.plan()[1][:, :8], points[:, :8])
+
+
+def test_a_large_monte_carlo_keeps_its_statistics_not_its_rows(reference_cfg, tmp_path, monkeypatch):
+    from rlv_mujoco.robust import montecarlo as mc
+
+    small = run_montecarlo(reference_cfg, 50, out_dir=tmp_path / "a", seed=6, evaluator=toy_landing)
+    monkeypatch.setattr(mc, "RECORDS_KEPT", 10)
+    large = run_montecarlo(reference_cfg, 50, out_dir=tmp_path / "b", seed=6, evaluator=toy_landing)
+    assert len(small.records) == 50 and large.records == []
+    assert (large.samples, large.failures, large.p_fail_upper, large.worst, large.influence) == \
+        (small.samples, small.failures, small.p_fail_upper, small.worst, small.influence)

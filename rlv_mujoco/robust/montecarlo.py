@@ -215,10 +215,12 @@ class MonteCarloResult:
 
 def summarise(cfg: Config, records: Iterable[Mapping[str, Any]], *, target: float, seed: int,
               looks: Sequence[Look], planned: int, confidence: float = CONFIDENCE,
-              keep: int = RECORDS_KEPT) -> MonteCarloResult:
+              keep: int | None = None) -> MonteCarloResult:
     """The statistics of stored landing rows (one per sample, in sample order), read once, in
-    flat memory: the result keeps the rows themselves only for at most ``keep`` landings, and
-    ranks the dimensions' influence on the first :data:`INFLUENCE_LANDINGS` trusted ones."""
+    flat memory: the result keeps the rows themselves only for at most ``keep`` landings (default
+    :data:`RECORDS_KEPT`), and ranks the dimensions' influence on the first
+    :data:`INFLUENCE_LANDINGS` trusted ones."""
+    keep = RECORDS_KEPT if keep is None else keep
     req = cfg.requirements
     n = k = 0
     modes = {m: 0 for m in FAILURE_MODES}

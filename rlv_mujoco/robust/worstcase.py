@@ -20,6 +20,7 @@ reported: it is a failure the search found.
 
 from __future__ import annotations
 
+import heapq
 import itertools
 import math
 import time
@@ -149,18 +150,23 @@ def montecarlo_seeds(store_dir: str | Path, cfg: Config, per_requirement: int) -
     store_dir = Path(store_dir)
     if not (store_dir / DATABASE_NAME).is_file():
         raise ConfigError(f"{store_dir}: no {DATABASE_NAME} (run `rlv montecarlo --out {store_dir}` first)")
+    notes, worst = [], {name: [] for name in REQUIREMENTS}  # per requirement: a heap of (-margin, sample, point)
     with MonteCarloStore(store_dir) as store:
-        meta, rows = store.meta(), store.results()
-    notes = []
+        meta = store.meta()
+        for r in store.iter_results():  # one pass, in flat memory: a Monte Carlo of any size
+            if "untrusted" in failure_modes(r, cfg.requirements):
+                continue
+            point = tuple(float(r[n]) for n in CONDITION_DIMENSIONS)
+            for name, requirement in REQUIREMENTS.items():
+                entry = (-requirement.margin(float(r[requirement.response]), cfg.requirements), -r["sample"], point)
+                (heapq.heappush if len(worst[name]) < per_requirement else heapq.heappushpop)(worst[name], entry)
     if meta.get("design") != design_vector(cfg):
         notes.append(f"{store_dir} holds a Monte Carlo of another design: its worst landings are starting points only")
-    ok = [r for r in rows if "untrusted" not in failure_modes(r, cfg.requirements)]
-    picked: list[int] = []
-    for requirement in REQUIREMENTS.values():
-        order = sorted(ok, key=lambda r: requirement.margin(float(r[requirement.response]), cfg.requirements))
-        picked += [r["sample"] for r in order[:per_requirement]]
-    by_sample = {r["sample"]: r for r in ok}
-    points = np.array([[float(by_sample[s][n]) for n in CONDITION_DIMENSIONS] for s in dict.fromkeys(picked)])
+    picked: dict[int, tuple] = {}
+    for name in REQUIREMENTS:  # least margin first; ties by sample number
+        for _, sample, point in sorted(worst[name], reverse=True):
+            picked.setdefault(-sample, point)
+    points = np.array(list(picked.values()), dtype=float)
     return points.reshape(-1, len(CONDITION_DIMENSIONS)), notes
 
 
