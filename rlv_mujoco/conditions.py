@@ -158,6 +158,40 @@ def _run_batch(raw: dict, timestep: float, batch: list[dict]) -> list[dict]:
     return [run_one(raw, cond, timestep) for cond in batch]
 
 
+def _run_pairs(timestep: float, batch: list[tuple[dict, dict]]) -> list[dict]:
+    return [run_one(raw, cond, timestep) for raw, cond in batch]
+
+
+def run_designs(
+    requests: Sequence[tuple[Config, Sequence[Mapping[str, Any]]]],
+    *,
+    executor: Executor | None = None,
+    workers: int = 1,
+    timestep: float = TIMESTEP,
+) -> list[list[dict]]:
+    """Several designs' landings as one batch of work: ``requests`` is ``[(cfg, conditions), ...]``;
+    returns each request's :func:`run_conditions` records, in order. One batch keeps every worker
+    of a cluster busy where a design's own few landings would not (the robust search lands a whole
+    generation of designs at once)."""
+    pairs = []
+    for cfg, conditions in requests:
+        for c in conditions:  # checked here, with the field named, rather than in every worker
+            config_from_dict(cfg.raw, {f"conditions.{_RUN_CONDITION}": _condition_table(dict(c))})
+            pairs.append((dict(cfg.raw), dict(c)))
+    records: list[dict | None] = [None] * len(pairs)
+    with executing(executor, workers, None, load_compiled_laws) as run:
+        size = max(1, min(8, len(pairs) // (4 * run.slots)))
+        batches = [list(range(i, min(i + size, len(pairs)))) for i in range(0, len(pairs), size)]
+        for index, batch_records in run.map(_run_pairs, [[pairs[i] for i in b] for b in batches], args=(timestep,)):
+            for i, record in zip(batches[index], batch_records):
+                records[i] = record
+    out, start = [], 0
+    for _, conditions in requests:
+        out.append(records[start:start + len(conditions)])
+        start += len(conditions)
+    return out  # type: ignore[return-value]
+
+
 def run_conditions(
     cfg: Config,
     conditions: Sequence[Mapping[str, Any]],

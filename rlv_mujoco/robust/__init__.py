@@ -13,7 +13,7 @@ design (stored, resumable, with sequential stopping) and the worst-case search.
 
 from .dispersion import (DEFAULT_DURATION, TruncatedMarginal, as_conditions, marginals, sample_conditions,
                          sample_points, to_physical, to_standard, uniform_points)
-from .montecarlo import (MonteCarloResult, MonteCarloStore, design_config, evaluate_landing, land_conditions,
+from .montecarlo import (MonteCarloResult, MonteCarloStore, design_config, evaluate_landing, land_conditions, land_designs,
                          load_design, run_montecarlo, summarise, write_worst_conditions)
 from .stats import (CONFIDENCE, Look, clopper_pearson, decide, lower_bound, planned_looks,
                     samples_for_no_failure, upper_bound)
@@ -23,7 +23,7 @@ from .worstcase import WorstCase, WorstCaseResult, worst_case
 __all__ = [
     "DEFAULT_DURATION", "TruncatedMarginal", "as_conditions", "marginals", "sample_conditions", "sample_points",
     "to_physical", "to_standard", "uniform_points",
-    "MonteCarloResult", "MonteCarloStore", "design_config", "evaluate_landing", "land_conditions", "load_design",
+    "MonteCarloResult", "MonteCarloStore", "design_config", "evaluate_landing", "land_conditions", "land_designs", "load_design",
     "run_montecarlo", "summarise", "write_worst_conditions",
     "CONFIDENCE", "Look", "clopper_pearson", "decide", "lower_bound", "planned_looks", "samples_for_no_failure",
     "upper_bound",

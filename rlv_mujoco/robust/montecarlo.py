@@ -28,7 +28,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 from scipy.stats import spearmanr
 
-from ..conditions import OPTIONAL_RUN_KEYS, RUN_KEYS, conditions_to_toml, run_conditions, run_one
+from ..conditions import OPTIONAL_RUN_KEYS, RUN_KEYS, conditions_to_toml, run_conditions, run_designs, run_one
 from ..config import CONDITION_DIMENSIONS, Config, apply_design, design_vector
 from ..doe import evaluate_into, evaluator_name
 from ..doe.evaluate import evaluate_sample, flatten_response
@@ -154,6 +154,15 @@ def land_conditions(cfg: Config, conditions: Sequence[Mapping[str, Any]] | np.nd
         conditions = as_conditions(conditions, duration)
     records = run_conditions(cfg, conditions, workers=workers, executor=executor, progress=progress)
     return [{**r, "modes": list(failure_modes(r, cfg.requirements))} for r in records]
+
+
+def land_designs(requests: Sequence[tuple[Config, Sequence[Mapping[str, Any]]]], *,
+                 executor: Executor | None = None, workers: int = 1) -> list[list[dict]]:
+    """:func:`land_conditions` of several designs as one batch of work: ``requests`` is
+    ``[(cfg, conditions), ...]`` (each cfg with its design applied); each one's records in order."""
+    out = run_designs([(cfg, list(conditions)) for cfg, conditions in requests], executor=executor, workers=workers)
+    return [[{**r, "modes": list(failure_modes(r, cfg.requirements))} for r in records]
+            for (cfg, _), records in zip(requests, out)]
 
 
 # --- the result ------------------------------------------------------------------------------

@@ -276,31 +276,48 @@ class LandingMemo:
 KEPT = ("a_max", "f_max", "s_max", "c_min", "tilt_max_deg", "stable", "outcome", "error", "energy_error")
 
 
+def _a_max(record: Mapping[str, Any]) -> float:
+    return float(record["a_max"]) if record.get("a_max") is not None else math.inf
+
+
 def _kept(record: Mapping[str, Any]) -> dict:
     return {k: record.get(k) for k in KEPT}
 
 
 class Lander:
-    """Lands designs in condition dicts through ``land(cfg, conditions) -> records``, memoised."""
+    """Lands designs in condition dicts, memoised: through ``land_many([(cfg, conditions), ...])``
+    (several designs as one batch of work) when given, else ``land(cfg, conditions)`` per design."""
 
     def __init__(self, cfg: Config, land: Callable[[Config, list[dict]], list[dict]], memo: LandingMemo,
-                 progress: Callable[[int, int], None] | None = None, planned: int = 0):
-        self.cfg, self.land, self.memo = cfg, land, memo
+                 progress: Callable[[int, int], None] | None = None, planned: int = 0,
+                 land_many: Callable[[list[tuple[Config, list[dict]]]], list[list[dict]]] | None = None):
+        self.cfg, self.land, self.memo, self.land_many = cfg, land, memo, land_many
         self.count = 0  # landings actually made (not replayed)
         self.progress, self.planned = progress, planned  # progress(landings made, at most planned)
 
+    def _key(self, design: Mapping[str, float], conditions: list[dict]) -> str:
+        return _digest({"version": SEARCH_VERSION, "config": self.cfg.digest(), "design": dict(design),
+                        "conditions": [{k: v for k, v in c.items() if k not in ("name", "source")} for c in conditions]})
+
     def __call__(self, design: Mapping[str, float], conditions: list[dict]) -> list[dict]:
-        key = _digest({"version": SEARCH_VERSION, "config": self.cfg.digest(), "design": dict(design),
-                       "conditions": [{k: v for k, v in c.items() if k not in ("name", "source")} for c in conditions]})
-        stored = self.memo.get(key)
-        if stored is not None:
-            return stored
-        records = [_kept(r) for r in self.land(apply_design(self.cfg, design), conditions)]
-        self.count += len(records)
-        self.memo.put(key, records)
-        if self.progress is not None:
-            self.progress(self.count, max(self.count, self.planned))
-        return records
+        return self.many([(design, conditions)])[0]
+
+    def many(self, requests: list[tuple[Mapping[str, float], list[dict]]]) -> list[list[dict]]:
+        """Each ``(design, conditions)``'s records: replayed from the memo, the rest landed at once."""
+        keys = [self._key(design, conditions) for design, conditions in requests]
+        out = [self.memo.get(key) for key in keys]
+        todo = list(dict.fromkeys(i for i, got in enumerate(out) if got is None))
+        todo = [i for i in todo if keys.index(keys[i]) == i]  # a request asked twice is landed once
+        if todo:
+            asked = [(apply_design(self.cfg, requests[i][0]), requests[i][1]) for i in todo]
+            landed = self.land_many(asked) if self.land_many is not None else [self.land(c, k) for c, k in asked]
+            for i, records in zip(todo, landed):
+                out[i] = [_kept(r) for r in records]
+                self.count += len(out[i])
+                self.memo.put(keys[i], out[i])
+            if self.progress is not None:
+                self.progress(self.count, max(self.count, self.planned))
+        return [out[keys.index(key)] for key in keys]
 
 
 class RobustProblem:
@@ -329,51 +346,74 @@ class RobustProblem:
         return (x - self.lower) / (self.upper - self.lower)
 
     def evaluate(self, z: np.ndarray) -> Evaluation:
-        z = np.clip(np.asarray(z, float), 0.0, 1.0)
-        key = z.tobytes()
-        if key in self._cache:
-            return self._cache[key]
-        out = self._evaluate(z)
-        self._cache[key] = out
-        self.history.append(out)
-        return out
+        return self.evaluate_many([z])[0]
 
-    def _evaluate(self, z: np.ndarray) -> Evaluation:
+    def evaluate_many(self, points: Sequence[np.ndarray]) -> list[Evaluation]:
+        """Each design's Evaluation (cached by point), as if evaluated one after another, but with
+        the landings of every design of ``points`` made together: first the two conditions of those
+        whose kinematics hold, then the tail set of those that also hold every two-condition
+        requirement (lazy), so that a generation keeps many workers busy."""
+        zs = [np.clip(np.asarray(z, float), 0.0, 1.0) for z in points]
+        new = list(dict.fromkeys(z.tobytes() for z in zs if z.tobytes() not in self._cache))
+        states = {key: self._start(np.frombuffer(key)) for key in new}
+        if self.lazy:
+            waiting = [k for k in new if states[k]["result"] is None]
+            for key, (cond1, cond2) in zip(waiting, self.lander.many([(states[k]["design"], self.named) for k in waiting])):
+                self._after_conditions(states[key], cond1, cond2)
+            waiting = [k for k in waiting if states[k]["result"] is None]
+            for key, tail in zip(waiting, self.lander.many([(states[k]["design"], self.tail_conditions)
+                                                            for k in waiting])):
+                self._finish(states[key], states[key]["cond1"], states[key]["cond2"], tail)
+        else:
+            waiting = [k for k in new if states[k]["result"] is None]
+            requests = [(states[k]["design"], self.named + self.tail_conditions) for k in waiting]
+            for key, records in zip(waiting, self.lander.many(requests)):
+                self._finish(states[key], records[0], records[1], records[2:])
+        for key in new:  # in the order asked, as the one-by-one evaluation had them
+            self._cache[key] = states[key]["result"]
+            self.history.append(states[key]["result"])
+        return [self._cache[z.tobytes()] for z in zs]
+
+    def _start(self, z: np.ndarray) -> dict:
+        """A design's kinematics; its Evaluation already when they rule it out."""
         design, req, base = self.design(z), self.cfg.requirements, self.baseline
         geo = geometry(apply_design(self.cfg, design))
         kinematics = {"alpha": (req.alpha_max_deg - geo.alpha_deg) / req.alpha_max_deg,
                       "e": (geo.margin - req.margin_min) / max(abs(req.margin_min), 1e-3),
                       "L_max": (base["l_max"] - geo.l_max) / base["l_max"]}
+        state = {"z": z, "design": design, "geo": geo, "kinematics": kinematics, "result": None}
         if not geo.valid or not all(math.isfinite(v) for v in kinematics.values()):
             constraints = {"valid": -1.0, **{k: (v if math.isfinite(v) else -1.0) for k, v in kinematics.items()}}
-            return Evaluation(z.tolist(), design, 10.0, constraints, math.inf, geo.l_max, FAILED_MARGIN)
-        a_max_of = lambda record: float(record["a_max"]) if record.get("a_max") is not None else math.inf  # noqa: E731
-        if self.lazy and min(kinematics.values()) < 0.0:  # no landing: ranked by the kinematics alone
-            return Evaluation(z.tolist(), design, 10.0, {"valid": 1.0, **kinematics, "tail_quantile": math.nan},
-                              math.inf, float(geo.l_max), math.nan)
-        if self.lazy:
-            cond1, cond2 = self.lander(design, self.named)
-            conditions = self._condition_constraints(cond1, cond2)
-            if min(conditions.values()) < 0.0:  # ranked by these violations alone (_fitness)
-                a_max = a_max_of(cond1)
-                objective = (a_max / base["a_max"] if math.isfinite(a_max) else 10.0) \
-                    + self.length_weight * geo.l_max / base["l_max"]
-                constraints = {"valid": 1.0, **kinematics, "tail_quantile": math.nan, **conditions}
-                return Evaluation(z.tolist(), design, float(objective), constraints, a_max, float(geo.l_max),
-                                  math.nan, {"cond1": cond1, "cond2": cond2})
-            tail = self.lander(design, self.tail_conditions)
-        else:
-            records = self.lander(design, self.named + self.tail_conditions)
-            cond1, cond2, tail = records[0], records[1], records[2:]
-        margins = np.sort([landing_margin(r, req) for r in tail])[:self.tail]  # the design's own worst
+            state["result"] = Evaluation(z.tolist(), design, 10.0, constraints, math.inf, geo.l_max, FAILED_MARGIN)
+        elif self.lazy and min(kinematics.values()) < 0.0:  # no landing: ranked by the kinematics alone
+            state["result"] = Evaluation(z.tolist(), design, 10.0, {"valid": 1.0, **kinematics, "tail_quantile": math.nan},
+                                         math.inf, float(geo.l_max), math.nan)
+        return state
+
+    def _objective(self, state: dict, a_max: float) -> float:
+        base = self.baseline
+        return float((a_max / base["a_max"] if math.isfinite(a_max) else 10.0)
+                     + self.length_weight * state["geo"].l_max / base["l_max"])
+
+    def _after_conditions(self, state: dict, cond1: Mapping, cond2: Mapping) -> None:
+        """The two conditions landed: the Evaluation when they break a requirement (ranked by these
+        violations alone, _fitness), else the state waits for its tail set."""
+        state["cond1"], state["cond2"] = cond1, cond2
+        conditions = self._condition_constraints(cond1, cond2)
+        if min(conditions.values()) < 0.0:
+            a_max = _a_max(cond1)
+            constraints = {"valid": 1.0, **state["kinematics"], "tail_quantile": math.nan, **conditions}
+            state["result"] = Evaluation(state["z"].tolist(), state["design"], self._objective(state, a_max), constraints,
+                                         a_max, float(state["geo"].l_max), math.nan, {"cond1": cond1, "cond2": cond2})
+
+    def _finish(self, state: dict, cond1: Mapping, cond2: Mapping, tail: Sequence[Mapping]) -> None:
+        margins = np.sort([landing_margin(r, self.cfg.requirements) for r in tail])[:self.tail]  # its own worst
         quantile = tail_quantile(margins, self.total, self.p, self.tail_fit)
-        constraints = {"valid": 1.0, **kinematics, "tail_quantile": quantile,
+        constraints = {"valid": 1.0, **state["kinematics"], "tail_quantile": quantile,
                        **self._condition_constraints(cond1, cond2)}
-        a_max = a_max_of(cond1)
-        objective = (a_max / base["a_max"] if math.isfinite(a_max) else 10.0) \
-            + self.length_weight * geo.l_max / base["l_max"]
-        return Evaluation(z.tolist(), design, float(objective), constraints, a_max, float(geo.l_max), quantile,
-                          {"cond1": cond1, "cond2": cond2})
+        a_max = _a_max(cond1)
+        state["result"] = Evaluation(state["z"].tolist(), state["design"], self._objective(state, a_max), constraints,
+                                     a_max, float(state["geo"].l_max), quantile, {"cond1": cond1, "cond2": cond2})
 
     def _condition_constraints(self, cond1: Mapping, cond2: Mapping) -> dict[str, float]:
         """Every two-condition requirement (cond1: a_max, s_max, stable; cond2: c_min, s_max, a_max,
@@ -489,18 +529,20 @@ def robust_search(cfg: Config, start: Mapping[str, float], baseline: Mapping[str
                   land: Callable[[Config, list[dict]], list[dict]], settings: SearchSettings = SearchSettings(),
                   tradeoff: TradeOff | None = None, memo: str | Path | None = None,
                   log: Callable[[str], None] | None = None,
-                  progress: Callable[[int, int], None] | None = None) -> SearchResult:
+                  progress: Callable[[int, int], None] | None = None,
+                  land_many: Callable[[list[tuple[Config, list[dict]]]], list[list[dict]]] | None = None) -> SearchResult:
     """The search (module docstring) from ``start``: ``baseline`` holds the baseline's a_max
     (cond1), l_max, and for ``tradeoff`` s_max_cond1, s_max_cond2 and c_min_cond2; ``p`` is the
     design probability; ``land(cfg, conditions)`` lands one design's batch (e.g.
-    :func:`~.montecarlo.land_conditions` on a pool). ``progress(done, total)`` counts the landings
+    :func:`~.montecarlo.land_conditions` on an executor); ``land_many`` several designs' batches as one
+    (:func:`~.montecarlo.land_designs`: a CMA-ES generation at once). ``progress(done, total)`` counts the landings
     made, of at most the rounds' budget (each round: the start and its best on every touchdown,
     ``max_evals`` designs on the tail set and the two conditions)."""
     say = log or (lambda message: None)
     conditions = search_conditions(cfg, settings)
     store = LandingMemo(memo)
     planned = settings.rounds * (2 * settings.landings + settings.max_evals * (settings.tail_set + 2))
-    lander = Lander(cfg, land, store, progress, planned)
+    lander = Lander(cfg, land, store, progress, planned, land_many)
     rounds: list[SearchRound] = []
     design, result_eval, stop = dict(start), None, "rounds used up"
     try:
@@ -597,7 +639,7 @@ def _cma(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings, sigma
     tiers = [_tier_distance(first)] if first.feasible else []
 
     def fitness(points: np.ndarray) -> list[float]:
-        evaluations = [problem.evaluate(z) for z in points]
+        evaluations = problem.evaluate_many(list(points))  # a generation's landings as one batch
         tiers.extend(_tier_distance(e) for e in evaluations)
         return [_fitness(e) for e in evaluations]
 

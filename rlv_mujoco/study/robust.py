@@ -56,7 +56,7 @@ from ..numeric import jsonable
 from ..execution import Executor, executing
 from ..parallel import check_workers, default_workers
 from ..progress import Phases, no_phases
-from ..robust import MonteCarloResult, land_conditions, run_montecarlo
+from ..robust import MonteCarloResult, land_conditions, land_designs, run_montecarlo
 from ..robust.rare import RARE_VERSION, design_failure_probability
 from ..robust.search import SEARCH_VERSION, Evaluation, TradeOff, robust_search
 from ..robust.stats import acceptance_count, design_probability
@@ -110,6 +110,9 @@ class RobustStage:
     def land(self, cfg, conditions: list[dict]) -> list[dict]:
         return land_conditions(cfg, conditions, executor=self.executor)
 
+    def land_many(self, requests: list[tuple]) -> list[list[dict]]:
+        return land_designs(requests, executor=self.executor)
+
     def count(self, part: str, n: int) -> None:
         self.landings[part] = self.landings.get(part, 0) + int(n)
 
@@ -153,7 +156,8 @@ class RobustStage:
 
         def compute() -> SearchStep:
             self.say(f"robust search from the {name} design, holding P(fail) {100 * p:.3g} %")
-            result = robust_search(self.cfg, design, baseline, p, land=self.land, settings=self.robust.search,
+            result = robust_search(self.cfg, design, baseline, p, land=self.land, land_many=self.land_many,
+                                   settings=self.robust.search,
                                    tradeoff=tradeoff, memo=self.root / f"search_{label}.sqlite", log=self.say,
                                    progress=self.phases(f"search from {name} (P(fail) {100 * p:.3g} %)", "landings"))
             self.count("search", result.landings)
