@@ -136,13 +136,17 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000])
     parser.add_argument("--compare", type=int, default=2000)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--duration", type=float, default=None,
+                        help="landing duration of the size runs (s; default the config's 1 s): memory and disk "
+                             "per landing do not depend on it, the time to measure them does")
     args = parser.parse_args()
+    sized = () if args.duration is None else ("--set", f"condition_space.duration={args.duration}")
     load_before = os.getloadavg()
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     rows, compare = [], {"local": [], "dask": []}
     with tempfile.TemporaryDirectory(prefix="rlv-mcscale-") as tmp:
         for n in args.sizes:
-            rows.append(_montecarlo(Path(tmp) / f"n{n}", n, "-j", "2"))
+            rows.append(_montecarlo(Path(tmp) / f"n{n}", n, "-j", "2", *sized))
             print(rows[-1], flush=True)
         if args.compare:
             address, procs = _cluster()
@@ -157,10 +161,12 @@ def main() -> None:
                     proc.kill()
                     proc.wait()
     load_after = os.getloadavg()
-    lines = [f"## A Monte Carlo at scale: memory, disk, and Dask beside local workers (benchmarks/montecarlo_scale.py, issue 24)", "",
+    length = "1 s landings" if args.duration is None else \
+        f"landings of {args.duration:g} s, `--set condition_space.duration={args.duration:g}`: a row is the same size"
+    lines = ["## A Monte Carlo at scale: memory, disk, and Dask beside local workers (benchmarks/montecarlo_scale.py, issue 24)", "",
              f"Machine: {platform.machine()}, {cpu_name()}, {os.cpu_count()} cores; {stamp}; load average "
-             f"{load_before[0]:.2f} before, {load_after[0]:.2f} after. `rlv montecarlo configs/reference.toml` "
-             "(1 s landings) on 2 local workers, each size in a fresh directory.", "",
+             f"{load_before[0]:.2f} before, {load_after[0]:.2f} after. `rlv montecarlo configs/reference.toml -j 2` "
+             f"({length}), each size in a fresh directory.", "",
              "| landings | wall | peak memory, driver | peak memory, driver + workers | driver CPU per landing | store on disk per landing | CSV per landing |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
@@ -176,7 +182,7 @@ def main() -> None:
         rate = {k: [v["samples"] / v["wall"] for v in runs] for k, runs in compare.items()}
         med = {k: statistics.median(v) for k, v in rate.items()}
         cpu = {k: statistics.median([1e3 * v["driver_cpu"] / v["samples"] for v in runs]) for k, runs in compare.items()}
-        lines += ["", f"{args.compare} landings, alternated, {args.repeats} runs each, the same 2 cores "
+        lines += ["", f"{args.compare} landings of 1 s, alternated, {args.repeats} runs each, the same 2 cores "
                   "(wall time of the whole command, start-up included):", "",
                   "| backend | landings/s (median) | runs | driver CPU per landing |", "| --- | --- | --- | --- |",
                   f"| 2 local worker processes | {med['local']:.1f} | {', '.join(f'{x:.1f}' for x in rate['local'])} | {cpu['local']:.2f} ms |",
