@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from test_hostile import _children  # noqa: E402  (the processes below a pid, from /proc)
+
 distributed = pytest.importorskip("distributed")
 
 DASK = Path(sys.executable).with_name("dask")
@@ -29,19 +31,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _children(pid: int) -> list[int]:
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                stat = Path(f"/proc/{entry}/stat").read_text()
-            except OSError:
-                continue
-            if stat.rsplit(")", 1)[1].split()[1] == str(pid):
-                out.append(int(entry))
-    return out
 
 
 @pytest.fixture(scope="module")

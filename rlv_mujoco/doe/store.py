@@ -256,13 +256,17 @@ class SampleStore:
             lacks = (f": sample{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing[:5]))}"
                      f"{' ...' if len(missing) > 5 else ''} missing" if missing else "")
             raise self._damaged(f"the plan has {len(rows)} of its {expected} samples{lacks}")
+        return list(names), self._points(rows, len(names))
+
+    def _points(self, rows: list[tuple], width: int) -> np.ndarray:
+        """Plan rows (sample, values...) as an (n, width) array of finite numbers, else damage."""
         try:
-            points = np.array([row[1:] for row in rows], dtype=float).reshape(len(rows), len(names))
+            points = np.array([row[1:] for row in rows], dtype=float).reshape(len(rows), width)
         except ValueError:
             raise self._damaged("the plan holds values that are not numbers") from None
         if not np.all(np.isfinite(points)):
             raise self._damaged("the plan holds values that are not finite numbers")
-        return list(names), points
+        return points
 
     def sample_count(self) -> int:
         """How many points the plan holds (0 before :meth:`initialise`)."""
@@ -411,13 +415,7 @@ class SampleStore:
             raise self._damaged(f"the plan has {len(rows)} of its samples {start} to {numbers[-1]}: sample"
                                 f"{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing[:5]))}"
                                 f"{' ...' if len(missing) > 5 else ''} missing")
-        try:
-            points = np.array([row[1:] for row in rows], dtype=float).reshape(len(rows), len(names))
-        except ValueError:
-            raise self._damaged("the plan holds values that are not numbers") from None
-        if not np.all(np.isfinite(points)):
-            raise self._damaged("the plan holds values that are not finite numbers")
-        return points
+        return self._points(rows, len(names))
 
     def untrusted(self) -> list[tuple[int, str]]:
         """The (sample, condition) pairs whose stored row does not match its digest, or has none."""
