@@ -113,14 +113,16 @@ static double damper_force(const rlv_state *s, double stroke, double rate) {
 }
 
 /* IMPACT normal force and the friction coefficient while slipping (forces.scalar_contact_law):
- * the footpads' constants, or with `hull` the hull rims' (stiffness, exponent, damping, depth). */
+ * the footpads' constants, or with `hull` the hull rims' (stiffness, exponent, damping, depth);
+ * `spring` is the law's elastic part k q^e (computed once: pow is a third of the laws' cost). */
 static void contact_law(const rlv_state *s, int hull, double q, double rate, double slip,
-                        double *normal, double *mu) {
+                        double *normal, double *mu, double *spring) {
     double stiffness = hull ? s->hull_stiffness : s->stiffness, exponent = hull ? s->hull_exponent : s->exponent;
     double damping = hull ? s->hull_damping : s->damping, depth = hull ? s->hull_depth : s->depth;
     double u = q / depth;
     if (u > 1.0) u = 1.0;
-    double f = stiffness * pow(q, exponent) + damping * u * u * (3.0 - 2.0 * u) * rate;
+    *spring = stiffness * pow(q, exponent); /* k q^e, also the contact work's stored part */
+    double f = *spring + damping * u * u * (3.0 - 2.0 * u) * rate;
     *normal = f < 0.0 ? 0.0 : f;
     if (slip <= s->v_static) {
         *mu = s->mu_static;
@@ -300,9 +302,9 @@ static void point_contact(rlv_state *s, int i, double dist, const double n[3], c
     double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
     double t[3] = {v[0] - vn * n[0], v[1] - vn * n[1], v[2] - vn * n[2]};
     double slip = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
-    double q = -dist, q_rate = -vn, normal, mu;
+    double q = -dist, q_rate = -vn, normal, mu, spring;
     int hull = i >= s->legs;
-    contact_law(s, hull, q, q_rate, slip, &normal, &mu);
+    contact_law(s, hull, q, q_rate, slip, &normal, &mu, &spring);
     if (s->engaged[i]) { /* the deflection follows the point over the last step, in the tangent plane */
         double dn = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
         for (int j = 0; j < 3; j++) d[j] = d[j] + (t[j] * s->dt - dn * n[j]);
@@ -324,12 +326,11 @@ static void point_contact(rlv_state *s, int i, double dist, const double n[3], c
     if (s->k <= s->steps - 1) { /* not the final record: its force never acts */
         double power = f[0] * t[0] + f[1] * t[1] + f[2] * t[2];
         if (!hull) {
-            double spring = s->stiffness * pow(q, s->exponent);
             s->contact_dissipated += ((normal - spring) * q_rate - power) * s->dt;
         } else { /* settled with the velocity the step moves the point at (settle) */
             int e = i - s->legs;
             s->pending[e] = 1;
-            s->pending_excess[e] = normal - s->hull_stiffness * pow(q, s->hull_exponent);
+            s->pending_excess[e] = normal - spring;
             s->pending_rate[e] = q_rate;
             s->pending_power[e] = power;
             memcpy(s->pending_normal + 3 * e, n, sizeof(double) * 3);
