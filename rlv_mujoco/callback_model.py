@@ -171,9 +171,13 @@ def simulate_callbacks(
     data = initial_state(vm, cfg, cond, ground, condition)
     limit = run_limit(steps, timestep, extend)
     # the strut's lock length is the deployed pillar length, from the geometry checked above
-    stepper = (_CompiledStepper if compiled else _Stepper)(vm, cfg, cond, limit, geo.l_max, ground, hard_points=record)
-    stepper.bind(data)
     judge = Judge(vm, cfg, ground, timestep)
+    if compiled:  # the compiled laws also record the verdict's support points at its samples
+        stepper = _CompiledStepper(vm, cfg, cond, limit, geo.l_max, ground, hard_points=record,
+                                   support_every=judge.sample)
+    else:
+        stepper = _Stepper(vm, cfg, cond, limit, geo.l_max, ground, hard_points=record)
+    stepper.bind(data)
 
     start = _mechanical_energy(model, data)
     wall_start = time.perf_counter()

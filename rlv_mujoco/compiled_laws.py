@@ -47,6 +47,7 @@ class _CompiledState(ctypes.Structure):
         + [("pending", ctypes.c_int * BODY_POINTS)]
         + [(name, ctypes.c_double * BODY_POINTS) for name in ("pending_excess", "pending_rate", "pending_power")]
         + [(name, ctypes.c_double * (3 * BODY_POINTS)) for name in ("pending_normal", "pending_force")]
+        + [("rec_support", ctypes.c_void_p), ("support_every", ctypes.c_int)]
     )
 
 
@@ -87,7 +88,7 @@ class _CompiledStepper:
     """_Stepper's laws and records, run by native/laws.c: same interface for simulate()."""
 
     def __init__(self, vm: VehicleModel, cfg: Config, cond: Condition, steps: int, lock_length: float,
-                 ground: GroundFrame, hard_points: bool = False):
+                 ground: GroundFrame, hard_points: bool = False, support_every: int | None = None):
         lib = _compiled_library()
         legs = self.legs = cfg.vehicle.legs
         self.lib = lib
@@ -118,6 +119,9 @@ class _CompiledStepper:
                        "distance": (points,), "contact_force": (points, 3)}
         if hard_points:
             self.shapes["hard_points"] = (3, legs, 3)
+        # The verdict's support points (Judge.support_rows): every support_every-th row only.
+        self.support_every = support_every
+        s.support_every = support_every or 1
         self.records: dict[str, np.ndarray] = {}
         self.capacity = 0
         self.reserve(1)
@@ -185,10 +189,23 @@ class _CompiledStepper:
                 buffer[:kept] = self.records[name][:kept]
             self.records[name] = buffer
             setattr(s, "rec_" + {"contact_force": "contact", "hard_points": "sites"}.get(name, name), buffer.ctypes.data)
+        if self.support_every:
+            every, kept_rows = self.support_every, (kept + self.support_every - 1) // self.support_every
+            buffer = np.zeros(((rows - 1) // every + 1, self.legs + 1, 3))
+            if kept_rows:
+                buffer[:kept_rows] = self.support[:kept_rows]
+            self.support = buffer
+            s.rec_support = buffer.ctypes.data
         self.capacity = rows
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: buffer[: self.state.k] for name, buffer in self.records.items()}
+        """The records so far, one row per step; with ``support_every``, also "support": each pad's C
+        and the centre of mass (rows, legs + 1, 3) at every support_every-th step from the first."""
+        k = self.state.k
+        out = {name: buffer[:k] for name, buffer in self.records.items()}
+        if self.support_every:
+            out["support"] = self.support[: (k + self.support_every - 1) // self.support_every]
+        return out
 
 
 

@@ -204,6 +204,9 @@ class Judge:
         if self.seen < n:  # only the rows since the last look
             self.hull_min = min(self.hull_min, float(distance[self.seen:n, self.legs:].min()))
             self.seen = n
+        support = rec.get("support")  # the compiled laws record the support points at the samples
+        if support is not None and not self.tipped and self.next_sample < n:
+            self._topple_recorded(support, n)
         while not self.tipped and self.next_sample < n:
             overhang = stability.support_overhang(*self._support(qpos[self.next_sample]))
             # outside the polygon and further out than a sample ago: going over an edge
@@ -216,6 +219,25 @@ class Judge:
             return None
         # at rest on its pads, but leaning past the limit the requirements allow
         return "tipped" if tilt_deg(qpos[-1:])[0] >= self.tipping_limit else "settled"
+
+    def _topple_recorded(self, support: np.ndarray, n: int) -> None:
+        """The toppling look at the samples up to row ``n`` from ``support`` (rows, legs + 1, 3): each
+        sample's pads' C and centre of mass, as MuJoCo computed them while stepping (the same numbers
+        as _support's kinematics of that state). Where the plumb line is inside the pads' ring
+        (stability.inside_support) the overhang is <= 0: no tipping there, and the next sample tips
+        on any positive overhang, as it would after the exact value; the others, and the last, are
+        worked out exactly."""
+        first, last = self.next_sample // self.sample, (n - 1) // self.sample
+        block = support[first:last + 1]
+        pads, cgs = block[:, : self.legs] - self.pad_offset, block[:, self.legs]
+        inside = stability.inside_support(pads, cgs)
+        for j in range(len(block)):
+            exact = not inside[j] or j == len(block) - 1
+            overhang = stability.support_overhang(pads[j], cgs[j]) if exact else 0.0
+            self.tipped = 0.0 < overhang and self.overhang < overhang
+            self.overhang, self.next_sample = overhang, self.next_sample + self.sample
+            if self.tipped:
+                return
 
     def settled(self, qpos: np.ndarray, qvel: np.ndarray, pad_distance: np.ndarray) -> bool:
         if len(qpos) < self.window:

@@ -56,6 +56,21 @@ def support_overhang(points, cg) -> float:
     return worst
 
 
+def inside_support(points, cg) -> np.ndarray:
+    """For many states at once: points (m, k, 3) and cg (m, 3). True where the points in their
+    order are a convex counter-clockwise ring (:func:`_convex_ring`) and the plumb line through cg
+    is on the inner side of every edge or on it, so that :func:`support_overhang` is <= 0; the
+    same arithmetic, element by element. False says nothing: ask support_overhang."""
+    points, cg = np.asarray(points, float), np.asarray(cg, float)
+    x, y, k = points[..., 0], points[..., 1], points.shape[1]
+    before, after = np.arange(-1, k - 1) % k, np.arange(1, k + 1) % k
+    # corner i: points i - 2, i - 1, i as _convex_ring takes them (here i - 1, i, i + 1: the same set)
+    x0, y0, x2, y2 = x[:, before], y[:, before], x[:, after], y[:, after]
+    convex = np.all((x - x0) * (y2 - y) - (y - y0) * (x2 - x) > 0.0, axis=1)
+    ex, ey = x2 - x, y2 - y  # edge i: point i to point i + 1, as support_overhang walks them
+    return convex & np.all(ey * (cg[:, 0:1] - x) - ex * (cg[:, 1:2] - y) <= 0.0, axis=1)
+
+
 def _convex_ring(xy: list[tuple[float, float]]) -> bool:
     """Are the points, in their order, the corners of a convex counter-clockwise polygon?"""
     n = len(xy)
@@ -78,7 +93,9 @@ def energy_stability_margin(points, cg, weight: float) -> float:
     no polygon: the vehicle is already tipping.
     """
     points, cg = np.asarray(points, float), np.asarray(cg, float)
-    order = support_polygon(points)
+    # pads in leg order seen from above are a convex counter-clockwise ring, then its own hull (the
+    # ring may start at another corner than qhull's: the same edges, the same least rise)
+    order = np.arange(len(points)) if _convex_ring([(float(p[0]), float(p[1])) for p in points]) else support_polygon(points)
     if order is None:
         return 0.0
     ring = points[order]

@@ -56,6 +56,10 @@ typedef struct {
     int pending[BODY_POINTS];
     double pending_excess[BODY_POINTS], pending_rate[BODY_POINTS], pending_power[BODY_POINTS];
     double pending_normal[3 * BODY_POINTS], pending_force[3 * BODY_POINTS];
+    /* the verdict's support (landing_result.Judge) every support_every-th record, NULL: not kept:
+     * each pad's C and the vehicle's centre of mass (world), as MuJoCo computed them this step */
+    double *rec_support;
+    int support_every;
 } rlv_state;
 
 static rlv_state *state = NULL;
@@ -369,6 +373,11 @@ void rlv_control(const void *m, void *d) {
     if (s->rec_sites != NULL) {
         double *sites = s->rec_sites + (size_t)k * 3 * legs * 3;
         for (int j = 0; j < 3 * legs; j++) memcpy(sites + 3 * j, s->site_xpos + 3 * s->hard_sites[j], sizeof(double) * 3);
+    }
+    if (s->rec_support != NULL && k % s->support_every == 0) {
+        double *row = s->rec_support + (size_t)(k / s->support_every) * (legs + 1) * 3;
+        for (int i = 0; i < legs; i++) memcpy(row + 3 * i, s->site_xpos + 3 * s->sites_c[i], sizeof(double) * 3);
+        memcpy(row + 3 * legs, s->subtree_com + 3 * s->root, sizeof(double) * 3);
     }
     for (int i = 0; i < legs; i++) {
         double length = s->ten_length[i], rate = s->ten_velocity[i];
