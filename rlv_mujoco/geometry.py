@@ -23,6 +23,7 @@ new reference study.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -182,8 +183,15 @@ def geometry(cfg: Config) -> GeometryResult:
     :func:`kinematics`, with the reason when the topology is invalid. ``cfg``: a Config, or the
     path of a TOML config (loaded)."""
     cfg = as_config(cfg)
-    a3, b3, c3 = hard_points(cfg)
-    k = kinematics(a3, b3, c3, cfg.sleeve, pad_radius=cfg.leg.pad_radius)
+    return _geometry(cfg.leg, cfg.sleeve)
+
+
+@functools.lru_cache(maxsize=16)
+def _geometry(leg, sleeve) -> GeometryResult:
+    # cached on what it reads (the leg and the sleeve, frozen): a landing asks twice, a DOE's
+    # conditions of one design many times
+    a3, b3, c3 = (np.asarray(getattr(leg, p), float)[None, :] for p in "abc")
+    k = kinematics(a3, b3, c3, sleeve, pad_radius=leg.pad_radius)
     broken = np.flatnonzero(k["violations"][0] >= 0)
     reason = _REASONS[int(broken[0])](k, 0) if broken.size else ""
     points = {"A": a3[0].tolist(), "B": b3[0].tolist(), "C": c3[0].tolist(), "D": k["D"][0].tolist(),

@@ -10,6 +10,7 @@ C with MuJoCo's own contact switched off (contype = conaffinity = 0), and the gr
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -25,6 +26,12 @@ TIMESTEP = 2e-4  # s; see docs/timestep.md for the study that chose it
 
 def leg_frame(index: int, legs: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Radial r_i, axial k and tangential t_i = k x r_i unit vectors of leg ``index`` (body frame)."""
+    return tuple(v.copy() for v in _leg_frame(index, legs))
+
+
+@functools.lru_cache(maxsize=64)
+def _leg_frame(index: int, legs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # cached: a model build asks for each leg's frame a dozen times, and np.cross costs ~40 us
     azimuth = 2.0 * math.pi * index / legs
     r = np.array([math.cos(azimuth), math.sin(azimuth), 0.0])
     k = np.array([0.0, 0.0, 1.0])
@@ -33,7 +40,7 @@ def leg_frame(index: int, legs: int = 4) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def paper_to_body(point, index: int, cfg: Config) -> np.ndarray:
     """A paper-frame point (x, y, z) of leg ``index`` in the body frame (origin at the CG)."""
-    r, k, t = leg_frame(index, cfg.vehicle.legs)
+    r, k, t = _leg_frame(index, cfg.vehicle.legs)
     x, y, z = point
     return x * r + (y - cfg.vehicle.cg_height) * k + z * t
 
@@ -163,7 +170,7 @@ def _add_leg(spec: mujoco.MjSpec, body: mujoco.MjsBody, cfg: Config, i: int) -> 
     a = paper_to_body(leg.a, i, cfg)
     b = paper_to_body(leg.b, i, cfg)
     c = paper_to_body(leg.c, i, cfg)
-    _, _, tangential = leg_frame(i, cfg.vehicle.legs)
+    _, _, tangential = _leg_frame(i, cfg.vehicle.legs)
     body.add_site(name=f"A{i}", pos=a.tolist(), size=[0.04, 0.04, 0.04])
     body.add_site(name=f"B{i}", pos=b.tolist(), size=[0.04, 0.04, 0.04])
     shell = body.add_body(name=f"shell{i}", pos=b.tolist())
