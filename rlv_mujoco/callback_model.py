@@ -126,8 +126,9 @@ def _energy_budget(cfg: Config, model, data, stepper, rec, stroke, stroke_rate, 
     and friction), and its terms. The damper's dissipative force acts over each step's stroke; the
     stick springs' energy at the end is stored, not dissipated."""
     kinetic0, potential0 = start
-    fd = forces.damper_forces(stroke[:-1], stroke_rate[:-1], cfg.damper)
-    damper_dissipated = float(np.sum((fd.oil + fd.seal) * np.diff(stroke, axis=0)))
+    oil = forces.oil_force(stroke[:-1], stroke_rate[:-1], cfg.damper)  # the dissipative parts only
+    seal = forces.seal_force(stroke_rate[:-1], cfg.damper)
+    damper_dissipated = float(np.sum((oil + seal) * np.diff(stroke, axis=0)))
     stick = stepper.stick_energy()
     contact_dissipated = stepper.contact_dissipated - stick
     kinetic1, potential1 = _mechanical_energy(model, data)
