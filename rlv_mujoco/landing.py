@@ -29,7 +29,7 @@ from .landing_result import (
     landing_outcome, run_length, run_limit, tilt_deg,
 )
 from .native_mapping import NativeMapping, native_mapping
-from .native_model import simulate_native
+from .native_model import NATIVE_TIMESTEP, simulate_native
 from .responses import response_keys
 from .touchdown import BODY_POINTS, RIM_BLEND, GroundFrame, initial_state, lock_hinge_angle, rim_clearance
 from .vehicle import TIMESTEP
@@ -40,7 +40,7 @@ __all__ = [
     "body_axis", "tilt_deg", "GroundFrame", "initial_state", "lock_hinge_angle", "rim_clearance",
     "ENERGY_ERROR_LIMIT", "EXTENSION_CHUNK", "EXTENSION_LIMIT", "MAX_STEPS", "SETTLE_ENERGY_FRACTION",
     "SETTLE_WINDOW", "TOPPLE_SAMPLE", "BODY_POINTS", "RIM_BLEND", "MAX_LEGS", "RESPONSE_KEYS",
-    "load_native_laws",
+    "load_native_laws", "NATIVE_TIMESTEP", "TIMESTEP",
 ]
 
 RESPONSE_KEYS = response_keys()  # the registry's order when imported (LandingResult.to_dict reads it live)
@@ -50,7 +50,7 @@ def simulate(
     cfg: Config,
     condition: str,
     *,
-    timestep: float = TIMESTEP,
+    timestep: float | None = None,
     duration: float | None = None,
     record: bool = True,
     compiled: bool = True,
@@ -62,7 +62,9 @@ def simulate(
     The landing runs ``duration`` (default: the condition's), then, with ``extend``, goes on until
     it has settled or tipped, at most to EXTENSION_LIMIT seconds (or MAX_STEPS steps);
     ``outcome`` says which. ``extend=False`` runs exactly ``duration`` and judges that run
-    (tipped or settled by its end, else unsettled). ``timestep`` and ``duration`` are seconds, finite and > 0, the duration at least one step
+    (tipped or settled by its end, else unsettled). ``timestep`` (default: the path's own, TIMESTEP =
+    2e-4 s for the callbacks, NATIVE_TIMESTEP = 4e-4 s for the native model) and ``duration`` are
+    seconds, finite and > 0, the duration at least one step
     and at most :data:`MAX_STEPS`: else a ValueError (a TypeError for a non-number), or a
     ConfigError naming the condition's duration when that is the cause. ``compiled=False`` runs the
     force laws as Python callbacks (the reference the compiled ones are tested against) instead of
@@ -77,9 +79,10 @@ def simulate(
         compiled = native
     cfg = as_config(cfg)
     if cfg.physics.model == "native":
-        return simulate_native(cfg, condition, timestep=timestep, duration=duration, record=record, extend=extend)
-    return simulate_callbacks(cfg, condition, timestep=timestep, duration=duration, record=record,
-                              compiled=compiled, extend=extend)
+        return simulate_native(cfg, condition, timestep=NATIVE_TIMESTEP if timestep is None else timestep,
+                               duration=duration, record=record, extend=extend)
+    return simulate_callbacks(cfg, condition, timestep=TIMESTEP if timestep is None else timestep,
+                              duration=duration, record=record, compiled=compiled, extend=extend)
 
 
 def load_native_laws() -> None:
@@ -118,7 +121,9 @@ class Comparison:
 
 
 def compare_paths(cfg: Config, condition: str, *, timestep: float = TIMESTEP, record: bool = True) -> Comparison:
-    """Land ``condition`` with both physics models (whatever ``cfg``'s [physics] model says)."""
+    """Land ``condition`` with both physics models (whatever ``cfg``'s [physics] model says), both
+    at ``timestep`` (the callback path's default, not the native model's own NATIVE_TIMESTEP), so
+    that the differences are the models'."""
     callbacks = simulate(with_overrides(cfg, {"physics.model": "callbacks"}), condition, timestep=timestep, record=record)
     native_cfg = with_overrides(cfg, {"physics.model": "native"})
     native = simulate(native_cfg, condition, timestep=timestep, record=record)

@@ -50,13 +50,16 @@ from .vehicle import TIMESTEP, VehicleModel, build_spec, vehicle_model
 
 __all__ = [
     "NativeVehicle", "build_native_spec", "build_native", "touchdown", "run_rollout", "landing_result",
-    "simulate_native", "model_xml", "rollout_landings", "hull_distances", "ROLLOUT_CHUNK",
+    "simulate_native", "model_xml", "rollout_landings", "hull_distances", "ROLLOUT_CHUNK", "NATIVE_TIMESTEP",
     # the mapping (rlv_mujoco.native_mapping), importable from here as before
     "AIR_END_FRACTION", "AIR_FIT_ERROR_LIMIT", "AIR_FIT_POINTS", "CONTACT_FIT_ERROR_LIMIT", "CONTACT_FIT_POINTS",
     "CONTACT_LOAD_FACTOR", "PENALTY_IMPEDANCE", "NativeMapping", "contact_spring_energy", "contact_spring_force",
     "design_contact_load", "impedance_ratio", "native_mapping", "penalty_solref", "strut_force",
 ]
 
+# s, the native model's default step: its peaks within 1 % of those at 2e-4 s (its default until
+# 2026-12-21) on every landing of benchmarks/native_settings.py, at 0.6 of the cost (docs/native.md)
+NATIVE_TIMESTEP = 4e-4
 STICK_IMPEDANCE = 0.9  # d of the pad friction rows: sticking is near-hard, as in MuJoCo's default
 ROLL_MARGIN = 30.0  # rolling friction of the footpads, in units of the moment sliding friction puts on them
 SHELL_MASS_FRACTION = 1e-3  # of the lower mass, left on the shell when the footpad takes the rest
@@ -206,7 +209,7 @@ def _set_contact_impedances(spec: mujoco.MjSpec, model: mujoco.MjModel, i: int, 
         pair.solreffriction = [0.0, -rate * PENALTY_IMPEDANCE]
 
 
-def build_native_spec(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP
+def build_native_spec(cfg: Config, cond: Condition | None = None, timestep: float = NATIVE_TIMESTEP
                       ) -> tuple[mujoco.MjSpec, NativeMapping]:
     """The vehicle of vehicle.build_spec with MuJoCo's own strut and ground mechanisms."""
     mapping = native_mapping(cfg, cond)
@@ -233,7 +236,7 @@ def build_native_spec(cfg: Config, cond: Condition | None = None, timestep: floa
     return spec, mapping
 
 
-def build_native(cfg: Config, cond: Condition | None = None, timestep: float = TIMESTEP) -> NativeVehicle:
+def build_native(cfg: Config, cond: Condition | None = None, timestep: float = NATIVE_TIMESTEP) -> NativeVehicle:
     spec, mapping = build_native_spec(cfg, cond, timestep)
     vm = vehicle_model(spec, cfg, cond)
     model = vm.model
@@ -484,7 +487,7 @@ def _checked(cfg: Config, condition: str) -> Condition:
     return cond
 
 
-def simulate_native(cfg: Config, condition: str, *, timestep: float = TIMESTEP, duration: float | None = None,
+def simulate_native(cfg: Config, condition: str, *, timestep: float = NATIVE_TIMESTEP, duration: float | None = None,
                     record: bool = True, extend: bool = True) -> LandingResult:
     """One landing of ``cfg`` in the named condition, in stock MuJoCo (no callbacks): the same
     LandingResult as landing.simulate (its arguments, its verdict and extension), from the native
@@ -523,7 +526,9 @@ def model_xml(cfg: Config, condition: str | None = None) -> str:
     geo = geometry(cfg)
     if not geo.valid:
         raise GeometryError(f"invalid leg topology: {geo.reason}")
-    spec, mapping = build_native_spec(cfg, cond)
+    # the file keeps 2e-4 s, not NATIVE_TIMESTEP: who opens it steps it himself, and at rest its
+    # pads share the weight to 0.01 % there against 0.3 % at 4e-4 s (docs/native.md)
+    spec, mapping = build_native_spec(cfg, cond, TIMESTEP)
     vm = vehicle_model(spec, cfg, cond)
     keys = [(name, landing_initial_state(vm, cfg, cfg.condition(name), lock_stroke=mapping.lock_stroke))
             for name in _keyframe_conditions(cfg, condition)]
@@ -581,7 +586,7 @@ def _prepared(cfg: Config, design: dict, condition: str, timestep: float) -> tup
 
 
 def rollout_landings(cfg: Config, designs: Sequence[dict], conditions: Sequence[str], *, threads: int = 2,
-                     timestep: float = TIMESTEP, progress=None) -> list[dict]:
+                     timestep: float = NATIVE_TIMESTEP, progress=None) -> list[dict]:
     """Native landings of every design (``{name: value}`` of [design_space], applied to ``cfg``)
     in every condition, stepped by ``mujoco.rollout`` on ``threads`` C threads of this process,
     with landing.simulate's verdict and extension.

@@ -94,7 +94,8 @@ def test_written_mjcf_lands_like_simulate(reference_cfg, native_cfg, tmp_path):
         before = data.qvel[2]
         mujoco.mj_step(model, data)
         peak = max(peak, abs(data.qvel[2] - before) / model.opt.timestep)
-    result = simulate(native_cfg, "cond1", duration=0.1, record=False)
+    # at the file's timestep (2e-4 s; the tool's own native landings step at nm.NATIVE_TIMESTEP)
+    result = simulate(native_cfg, "cond1", duration=0.1, record=False, timestep=model.opt.timestep)
     assert peak == pytest.approx(result.a_max, rel=2e-3)
 
 
@@ -315,7 +316,7 @@ def test_native_simulation_installs_no_callbacks(native_cfg, monkeypatch):
     monkeypatch.setattr(mujoco, "set_mjcb_control", lambda f: installed.append(f))
     monkeypatch.setattr(mujoco, "set_mjcb_act_bias", lambda f: installed.append(f))
     result = simulate(native_cfg, "cond1", duration=0.05, extend=False)
-    assert installed == [] and result.trajectory.time.shape == (251,)
+    assert installed == [] and result.trajectory.time.shape == (round(0.05 / nm.NATIVE_TIMESTEP) + 1,)
     # not settled after 50 ms: extended like the callback path, by EXTENSION_CHUNK steps at a time
     extended = simulate(native_cfg, "cond1", duration=0.05, record=False)
     assert extended.sim_time > 0.05 and extended.outcome in ("settled", "unsettled")
