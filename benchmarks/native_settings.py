@@ -78,6 +78,44 @@ def land(cfg, condition: str, setting) -> tuple[object, float]:
         return result, time.process_time() - start
 
 
+def stepping_costs(cfg, repeats: int) -> list[str]:
+    """The stepping alone (run_rollout of cond1's 1 s) with and without MuJoCo's sensors, at the old
+    and the new step, and the solver's iterations a step: what the sensors and the solver cost."""
+    cond = cfg.condition("cond1")
+    cases = {}
+    for dt in (2e-4, native_model.NATIVE_TIMESTEP):
+        for sensors in (True, False):
+            nvh = native_model.build_native(cfg, cond, dt)
+            if not sensors:
+                nvh.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+            start = native_model._state_vector(nvh.model, native_model.touchdown(nvh, cfg, cond, "cond1"))
+            cases[dt, sensors] = (nvh.model, start[None, :], int(round(cond.duration / dt)))
+    spent: dict = {key: [] for key in cases}
+    for _ in range(repeats):
+        for key, (model, start, steps) in cases.items():
+            begin = time.process_time()
+            native_model.run_rollout([model], start, steps)
+            spent[key].append(time.process_time() - begin)
+    lines = ["", "The stepping alone (mujoco.rollout of cond1's 1 s, one thread; CPU, median of "
+             f"{repeats}, alternated), with MuJoCo's sensors (the records: strut lengths and rates, limit forces, "
+             "pad distances and contacts, A, B, C) and without (mjDSBL_SENSOR: nothing to read the landing from); "
+             "the CG solver's iterations a step:", "",
+             "| step | with sensors (ms) | without (ms) | sensors' share | solver iterations a step (mean / max) |",
+             "| --- | ---: | ---: | ---: | ---: |"]
+    for dt in (2e-4, native_model.NATIVE_TIMESTEP):
+        model, start, steps = cases[dt, True]
+        data = mujoco.MjData(model)
+        mujoco.mj_setState(model, data, start[0], native_model._STATE)
+        iterations = []
+        for _ in range(steps):
+            mujoco.mj_step(model, data)
+            iterations.append(int(data.solver_niter[0]))
+        on, off = (statistics.median(spent[dt, flag]) for flag in (True, False))
+        lines.append(f"| {dt:g} s | {1e3 * on:.1f} | {1e3 * off:.1f} | {1 - off / on:.1%} | "
+                     f"{np.mean(iterations):.2f} / {max(iterations)} |")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=15)
@@ -160,6 +198,7 @@ def main() -> None:
     for setting in SETTINGS[1:]:
         worst = worst_by[setting[0]]
         lines.append(f"- {setting[0]}: " + ", ".join(f"{k} {100 * worst[k][0]:.2f} % ({worst[k][1]})" for k in PEAKS))
+    lines += stepping_costs(cfg, args.repeats)
     lines += ["", "Failed landings (the errors above leave them out):", ""]
     lines += [f"- {label}: {message}" for label, messages in failures.items() for message in messages] or ["- none"]
     lines.append("")

@@ -150,7 +150,7 @@ def test_leg_frame_hands_out_copies():
 @pytest.mark.parametrize("condition", ["cond1", "cond2"])
 def test_native_default_timestep_within_one_percent_of_a_finer_one(reference_cfg, condition):
     """docs/native.md: the native model's default step keeps its peaks within 1 % of those at
-    2e-4 s (its default before; 1e-4 s moves them less than 0.2 % further)."""
+    2e-4 s, its default before."""
     cfg = with_overrides(reference_cfg, {"physics.model": "native"})
     default = simulate(cfg, condition, record=False)
     fine = simulate(cfg, condition, record=False, timestep=2e-4)
