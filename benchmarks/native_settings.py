@@ -90,18 +90,23 @@ def stepping_costs(cfg, repeats: int) -> list[str]:
                 nvh.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
             start = native_model._state_vector(nvh.model, native_model.touchdown(nvh, cfg, cond, "cond1"))
             cases[dt, sensors] = (nvh.model, start[None, :], int(round(cond.duration / dt)))
-    spent: dict = {key: [] for key in cases}
+    spent: dict = {key: [] for key in list(cases) + [(dt, "whole") for dt, _ in cases]}
     for _ in range(repeats):
         for key, (model, start, steps) in cases.items():
             begin = time.process_time()
             native_model.run_rollout([model], start, steps)
             spent[key].append(time.process_time() - begin)
+            if key[1]:  # the whole landing beside it, extended as it is (cond1 settles in its 1 s)
+                begin = time.process_time()
+                simulate(cfg, "cond1", timestep=key[0], record=False)
+                spent[key[0], "whole"].append(time.process_time() - begin)
     lines = ["", "The stepping alone (mujoco.rollout of cond1's 1 s, one thread; CPU, median of "
              f"{repeats}, alternated), with MuJoCo's sensors (the records: strut lengths and rates, limit forces, "
              "pad distances and contacts, A, B, C) and without (mjDSBL_SENSOR: nothing to read the landing from); "
              "the CG solver's iterations a step:", "",
-             "| step | with sensors (ms) | without (ms) | sensors' share | solver iterations a step (mean / max) |",
-             "| --- | ---: | ---: | ---: | ---: |"]
+             "| step | with sensors (ms) | without (ms) | sensors' share | whole simulate() (ms) | stepping's share "
+             "of it | solver iterations a step (mean / max) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for dt in (2e-4, native_model.NATIVE_TIMESTEP):
         model, start, steps = cases[dt, True]
         data = mujoco.MjData(model)
@@ -110,9 +115,34 @@ def stepping_costs(cfg, repeats: int) -> list[str]:
         for _ in range(steps):
             mujoco.mj_step(model, data)
             iterations.append(int(data.solver_niter[0]))
-        on, off = (statistics.median(spent[dt, flag]) for flag in (True, False))
-        lines.append(f"| {dt:g} s | {1e3 * on:.1f} | {1e3 * off:.1f} | {1 - off / on:.1%} | "
-                     f"{np.mean(iterations):.2f} / {max(iterations)} |")
+        on, off, whole = (statistics.median(spent[dt, flag]) for flag in (True, False, "whole"))
+        lines.append(f"| {dt:g} s | {1e3 * on:.1f} | {1e3 * off:.1f} | {1 - off / on:.1%} | {1e3 * whole:.1f} | "
+                     f"{on / whole:.0%} | {np.mean(iterations):.2f} / {max(iterations)} |")
+    return lines
+
+
+def rest_loads(cfg) -> list[str]:
+    """The written MJCF (rlv model) stepped 1.5 s from cond1's keyframe at each step: how evenly its
+    four pads carry the weight at rest (tests/test_native.py asks 0.1 % at the file's step)."""
+    lines = ["", "The written MJCF (`rlv model`, cond1's keyframe) after 1.5 s at rest, stepped at each step: "
+             "each pad's normal force against the mean of the four, largest |difference|:", ""]
+    xml = native_model.model_xml(cfg)
+    for dt in (2e-4, native_model.NATIVE_TIMESTEP):
+        model = mujoco.MjModel.from_xml_string(xml)
+        model.opt.timestep = dt
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "cond1"))
+        pads = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"pad{i}") for i in range(cfg.vehicle.legs)]
+        for _ in range(int(1.5 / dt)):
+            mujoco.mj_step(model, data)
+        mujoco.mj_forward(model, data)
+        normal = np.zeros(len(pads))
+        for k in range(data.ncon):
+            force = np.zeros(6)
+            mujoco.mj_contactForce(model, data, k, force)
+            normal[pads.index((set(data.contact[k].geom) & set(pads)).pop())] += force[0]
+        lines.append(f"- {dt:g} s: {np.max(np.abs(normal / normal.mean() - 1)):.3%} (largest speed left "
+                     f"{np.max(np.abs(data.qvel)):.4f})")
     return lines
 
 
@@ -199,6 +229,7 @@ def main() -> None:
         worst = worst_by[setting[0]]
         lines.append(f"- {setting[0]}: " + ", ".join(f"{k} {100 * worst[k][0]:.2f} % ({worst[k][1]})" for k in PEAKS))
     lines += stepping_costs(cfg, args.repeats)
+    lines += rest_loads(base)
     lines += ["", "Failed landings (the errors above leave them out):", ""]
     lines += [f"- {label}: {message}" for label, messages in failures.items() for message in messages] or ["- none"]
     lines.append("")
