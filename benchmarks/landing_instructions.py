@@ -82,16 +82,17 @@ def main() -> None:
     lines = ["## Instructions a step, landing against bare stepping (benchmarks/landing_instructions.py)", "",
              f"valgrind's callgrind, collected inside mj_step; reference cond1, 5000 steps of 2e-4 s, compiled laws, "
              f"record=False; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Thousands of instructions a step "
-             "(inclusive), and as a share of bare stepping's.", "",
-             "| part | " + " | ".join(trees) + " |", "| --- | " + " | ".join("---:" for _ in trees) + " |"]
-    bare_row = [f"{counts[n][0][PARTS[0][0]] / steps / 1e3:.2f} k (1)" for n in trees]
-    lines.append("| bare stepping: mj_step, same model, no callbacks | " + " | ".join(bare_row) + " |")
+             "(inclusive) in the landing and in bare stepping (the same model, no callbacks), and the landing's "
+             "extra as a share of bare stepping's whole mj_step.", "",
+             "| part | " + " | ".join(f"{n}: landing | bare | extra" for n in trees) + " |",
+             "| --- | " + " | ".join("---: | ---: | ---:" for _ in trees) + " |"]
     for label, _ in PARTS:
         cells = []
         for name in trees:
-            bare, landing = counts[name][0][PARTS[0][0]], counts[name][1][label]
-            cells.append(f"{landing / steps / 1e3:.2f} k ({landing / bare:.3f})")
-        lines.append(f"| landing: {label} | " + " | ".join(cells) + " |")
+            bare, landing = counts[name][0][label], counts[name][1][label]
+            whole = counts[name][0][PARTS[0][0]]
+            cells.append(f"{landing / steps / 1e3:.2f} k | {bare / steps / 1e3:.2f} k | {(landing - bare) / whole:+.3f}")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines.append("")
     text = "\n".join(lines)
     print(text)
