@@ -56,6 +56,10 @@ typedef struct {
     int pending[BODY_POINTS];
     double pending_excess[BODY_POINTS], pending_rate[BODY_POINTS], pending_power[BODY_POINTS];
     double pending_normal[3 * BODY_POINTS], pending_force[3 * BODY_POINTS];
+    /* the verdict's support (landing_result.Judge) every support_every-th record, NULL: not kept:
+     * each pad's C and the vehicle's centre of mass (world), as MuJoCo computed them this step */
+    double *rec_support;
+    int support_every;
 } rlv_state;
 
 static rlv_state *state = NULL;
@@ -113,14 +117,16 @@ static double damper_force(const rlv_state *s, double stroke, double rate) {
 }
 
 /* IMPACT normal force and the friction coefficient while slipping (forces.scalar_contact_law):
- * the footpads' constants, or with `hull` the hull rims' (stiffness, exponent, damping, depth). */
+ * the footpads' constants, or with `hull` the hull rims' (stiffness, exponent, damping, depth);
+ * `spring` is the law's elastic part k q^e (computed once: pow is a third of the laws' cost). */
 static void contact_law(const rlv_state *s, int hull, double q, double rate, double slip,
-                        double *normal, double *mu) {
+                        double *normal, double *mu, double *spring) {
     double stiffness = hull ? s->hull_stiffness : s->stiffness, exponent = hull ? s->hull_exponent : s->exponent;
     double damping = hull ? s->hull_damping : s->damping, depth = hull ? s->hull_depth : s->depth;
     double u = q / depth;
     if (u > 1.0) u = 1.0;
-    double f = stiffness * pow(q, exponent) + damping * u * u * (3.0 - 2.0 * u) * rate;
+    *spring = stiffness * pow(q, exponent); /* k q^e, also the contact work's stored part */
+    double f = *spring + damping * u * u * (3.0 - 2.0 * u) * rate;
     *normal = f < 0.0 ? 0.0 : f;
     if (slip <= s->v_static) {
         *mu = s->mu_static;
@@ -300,9 +306,9 @@ static void point_contact(rlv_state *s, int i, double dist, const double n[3], c
     double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
     double t[3] = {v[0] - vn * n[0], v[1] - vn * n[1], v[2] - vn * n[2]};
     double slip = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
-    double q = -dist, q_rate = -vn, normal, mu;
+    double q = -dist, q_rate = -vn, normal, mu, spring;
     int hull = i >= s->legs;
-    contact_law(s, hull, q, q_rate, slip, &normal, &mu);
+    contact_law(s, hull, q, q_rate, slip, &normal, &mu, &spring);
     if (s->engaged[i]) { /* the deflection follows the point over the last step, in the tangent plane */
         double dn = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
         for (int j = 0; j < 3; j++) d[j] = d[j] + (t[j] * s->dt - dn * n[j]);
@@ -324,12 +330,11 @@ static void point_contact(rlv_state *s, int i, double dist, const double n[3], c
     if (s->k <= s->steps - 1) { /* not the final record: its force never acts */
         double power = f[0] * t[0] + f[1] * t[1] + f[2] * t[2];
         if (!hull) {
-            double spring = s->stiffness * pow(q, s->exponent);
             s->contact_dissipated += ((normal - spring) * q_rate - power) * s->dt;
         } else { /* settled with the velocity the step moves the point at (settle) */
             int e = i - s->legs;
             s->pending[e] = 1;
-            s->pending_excess[e] = normal - s->hull_stiffness * pow(q, s->hull_exponent);
+            s->pending_excess[e] = normal - spring;
             s->pending_rate[e] = q_rate;
             s->pending_power[e] = power;
             memcpy(s->pending_normal + 3 * e, n, sizeof(double) * 3);
@@ -368,6 +373,11 @@ void rlv_control(const void *m, void *d) {
     if (s->rec_sites != NULL) {
         double *sites = s->rec_sites + (size_t)k * 3 * legs * 3;
         for (int j = 0; j < 3 * legs; j++) memcpy(sites + 3 * j, s->site_xpos + 3 * s->hard_sites[j], sizeof(double) * 3);
+    }
+    if (s->rec_support != NULL && k % s->support_every == 0) {
+        double *row = s->rec_support + (size_t)(k / s->support_every) * (legs + 1) * 3;
+        for (int i = 0; i < legs; i++) memcpy(row + 3 * i, s->site_xpos + 3 * s->sites_c[i], sizeof(double) * 3);
+        memcpy(row + 3 * legs, s->subtree_com + 3 * s->root, sizeof(double) * 3);
     }
     for (int i = 0; i < legs; i++) {
         double length = s->ten_length[i], rate = s->ten_velocity[i];
