@@ -8,7 +8,8 @@ Run: python benchmarks/assemble.py
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["landing", "landing_instructions", "pin", "recording", "doe", "native_rollout", "native_settings", "native_batch", "montecarlo", "surrogate", "fit", "amga", "asa", "reproduce"]
+ORDER = ["landing", "landing_instructions", "pin", "recording", "doe", "native_rollout", "native_settings", "native_batch",
+         "montecarlo", "montecarlo_scale", "cluster_paper", "surrogate", "fit", "amga", "asa", "reproduce", "robust_stage"]
 HEADER = """# Benchmarks
 
 Speed targets are shown here, never asserted in tests. Every section comes from a script in

@@ -42,7 +42,6 @@ from .execution import Executor, executing
 from .parallel import check_workers
 from .responses import ranked, response, response_keys
 from .tomlwriter import toml_key, toml_value
-from .vehicle import TIMESTEP
 
 Progress = Callable[[int, int], None]
 
@@ -136,7 +135,7 @@ def _condition_table(cond: Mapping[str, Any]) -> dict:
     return {n: float(cond[n]) for n in CONDITION_DIMENSIONS} | {"duration": float(cond["duration"])}
 
 
-def run_one(raw: Mapping[str, Any], cond: Mapping[str, Any], timestep: float = TIMESTEP) -> dict:
+def run_one(raw: Mapping[str, Any], cond: Mapping[str, Any], timestep: float | None = None) -> dict:
     """Land the config ``raw`` in one condition dict; the run's record (see :func:`run_conditions`).
 
     A simulation that fails (diverged, energy budget off) is kept with its reason in ``error``.
@@ -167,7 +166,7 @@ def run_designs(
     *,
     executor: Executor | None = None,
     workers: int = 1,
-    timestep: float = TIMESTEP,
+    timestep: float | None = None,
 ) -> list[list[dict]]:
     """Several designs' landings as one batch of work: ``requests`` is ``[(cfg, conditions), ...]``;
     returns each request's :func:`run_conditions` records, in order. One batch keeps every worker
@@ -197,7 +196,7 @@ def run_conditions(
     conditions: Sequence[Mapping[str, Any]],
     *,
     workers: int = 1,
-    timestep: float = TIMESTEP,
+    timestep: float | None = None,
     progress: Progress | None = None,
     executor: Executor | None = None,
 ) -> list[dict]:
@@ -291,7 +290,7 @@ def sweep(
     workers: int = 1,
     top: int = 3,
     reference: Sequence[str] | None = None,
-    timestep: float = TIMESTEP,
+    timestep: float | None = None,
     progress: Progress | None = None,
     executor: Executor | None = None,
 ) -> SweepResult:
@@ -419,7 +418,7 @@ def tipping_boundary(
     duration: float = 2.0,
     friction_scale: float = 1.0,
     workers: int = 1,
-    timestep: float = TIMESTEP,
+    timestep: float | None = None,
     progress: Progress | None = None,
     executor: Executor | None = None,
 ) -> TippingBoundary:

@@ -13,7 +13,7 @@ from rlv_mujoco import responses
 from rlv_mujoco.cli import app, landing_rows
 from rlv_mujoco.config import apply_design, load_config
 from rlv_mujoco.doe import DoeStore, run_doe
-from rlv_mujoco.landing import TIMESTEP, simulate
+from rlv_mujoco.landing import simulate
 from rlv_mujoco.optim.landing_problem import Candidate
 from rlv_mujoco.responses import Response
 from rlv_mujoco.study.report import table12_markdown
@@ -60,9 +60,7 @@ def test_the_entry_is_in_the_registry(penetration_response):
 @pytest.mark.parametrize("model", ["callbacks", "native"])
 def test_a_landing_computes_it_once_and_its_json_carries_it(penetration_response, model, tmp_path):
     cfg = load_config(REFERENCE, {**SHORT, "physics.model": model})
-    # at the step `rlv simulate` takes without --timestep: cli/landing.py passes TIMESTEP (2e-4 s) to
-    # both paths, where simulate() would take the native model's own NATIVE_TIMESTEP
-    result = simulate(cfg, "cond1", timestep=TIMESTEP)
+    result = simulate(cfg, "cond1")  # each path's own step, as `rlv simulate` takes without --timestep
     value, time, legs = _by_hand(result.trajectory)
     assert 0.0 < value < 0.05  # the pads do go in, by millimetres
     assert result.penetration_max == value and result.t_penetration_max == time

@@ -132,11 +132,13 @@ ConditionOpt = Annotated[str, typer.Option("-c", "--condition", help="A conditio
 TimestepOpt = Annotated[Optional[float], typer.Option(help="Integration timestep, s (default: the model's)")]
 
 
-def _timestep(timestep: float | None) -> float:
-    dt = TIMESTEP if timestep is None else timestep
-    if not (dt > 0 and math.isfinite(dt)):
-        raise RlvError(f"--timestep: must be > 0, got {dt:g}")
-    return dt
+def _timestep(timestep: float | None, default: float | None = None) -> float | None:
+    """``--timestep`` checked; without it ``default`` (None: each physics path's own step)."""
+    if timestep is None:
+        return default
+    if not (timestep > 0 and math.isfinite(timestep)):
+        raise RlvError(f"--timestep: must be > 0, got {timestep:g}")
+    return timestep
 
 
 @command(outputs=("rrd", "plot", "csv"))
@@ -185,7 +187,7 @@ def compare(
 ) -> None:
     """Land one condition with both physics paths (the callbacks and stock MuJoCo's native model)."""
     cfg = load_cfg(config, set_)
-    dt = _timestep(timestep)
+    dt = _timestep(timestep, TIMESTEP)  # both paths at one step: the differences are the models'
     result = compare_paths(cfg, condition, timestep=dt, record=plot is not None)
     console = console_for(json_)
     table = Table(title=f"Landing {condition}, callbacks vs native ({config})", title_justify="left")
