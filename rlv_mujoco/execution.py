@@ -29,6 +29,8 @@ a Dask worker warms up on its first task.
 from __future__ import annotations
 
 import logging
+import signal
+import threading
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
@@ -41,6 +43,8 @@ from .parallel import (TRACKER_DIED, WATCHDOG_PERIOD, WorkerDied, check_workers,
 #: How many times a batch is started before the run ends: a batch that killed its worker this
 #: often is taken to be what kills it (it exhausts memory, say), not bad luck.
 MAX_ATTEMPTS = 4
+#: How long a connection to a Dask scheduler waits for its first worker, s.
+WORKERS_WAIT = 60.0
 DASK_EXTRA = "pip install 'rlv-mujoco[dask]'"
 
 
@@ -76,9 +80,13 @@ def dask_client(scheduler: Any, workers: int | None = None):
     if scheduler is None:
         raise RlvError("scheduler: expected 'local' or an address like tcp://host:8786, got None")
     if scheduler == "local":
-        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None,
-                               silence_logs=logging.ERROR)  # the library does not print; nor should Dask for it
+        # Its worker processes start with Ctrl-C ignored (a disposition a new process keeps): the
+        # driver, in the same process group, handles it and closes the cluster; the workers
+        # would print a traceback each. The dashboard on a free port (":0"), so that two runs
+        # at once do not warn about port 8787; the library does not print, nor should Dask.
+        with _sigint_ignored():
+            cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=":0", silence_logs=logging.CRITICAL)
         try:
             with Client(cluster) as client:
                 yield client
@@ -90,9 +98,27 @@ def dask_client(scheduler: Any, workers: int | None = None):
     except (OSError, TimeoutError, ValueError) as exc:
         raise RlvError(f"scheduler: cannot connect to {scheduler} ({' '.join(str(exc).split())})") from None
     try:
+        try:
+            client.wait_for_workers(1, timeout=WORKERS_WAIT)
+        except (TimeoutError, OSError):
+            raise RlvError(f"scheduler: {scheduler} has no worker (none joined within {WORKERS_WAIT:g} s); "
+                           "start some with `dask worker ADDRESS --nthreads 1`") from None
         yield client
     finally:
         client.close()
+
+
+@contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while processes are started from the main thread (elsewhere: as it is)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class Executor:

@@ -28,6 +28,7 @@ import sys
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import process as cf_process
 from contextlib import contextmanager
 from multiprocessing import resource_tracker
 from typing import Any, Callable, Iterator
@@ -200,6 +201,21 @@ def terminate_pool(pool: ProcessPoolExecutor, timeout: float = 5.0) -> None:
         if process.is_alive():
             process.kill()
             process.join(1.0)
+    _forget_wakeup(pool)
+
+
+def _forget_wakeup(pool: ProcessPoolExecutor) -> None:
+    """A pool shut down without waiting leaves its manager thread's wake-up pipe in the module's
+    exit hook, which writes to it as the interpreter exits: once the pipe is closed, that is an
+    "Exception ignored ... Bad file descriptor" traceback after the run's last line. The pool is
+    gone: its entry goes (CPython 3.9 to 3.13 keep it in concurrent.futures.process._threads_wakeups)."""
+    wakeups = getattr(cf_process, "_threads_wakeups", None)
+    mine = getattr(pool, "_executor_manager_thread_wakeup", None)
+    if wakeups is None or mine is None:
+        return
+    for thread, wakeup in list(wakeups.items()):
+        if wakeup is mine:
+            wakeups.pop(thread, None)
 
 
 @contextmanager

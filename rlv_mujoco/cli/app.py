@@ -220,12 +220,19 @@ def workers_of(workers: int | None) -> int:
 
 def executor_of(workers: int | None, scheduler: str | None) -> Executor:
     """Where a command's landings run: ``--workers`` local processes, or Dask (``--scheduler``).
-    Checked now (a missing Dask extra or a bad count is one line before any work)."""
+    Checked now, before any work: a bad count, a missing Dask extra, an address that does not
+    answer or has no worker are one line (a LocalCluster starts when first needed)."""
     if scheduler is not None:
-        import_dask()
         if not scheduler.strip():
-            raise RlvError("--scheduler: expected 'local' or an address like tcp://host:8786, got ''")
-    return Executor(workers_of(workers), scheduler, load_compiled_laws)
+            raise RlvError(f"--scheduler: expected 'local' or an address like tcp://host:8786, got {scheduler!r}")
+        import_dask()
+    executor = Executor(workers_of(workers), scheduler, load_compiled_laws)
+    if scheduler is not None and scheduler.strip() != "local":
+        try:
+            executor.client()
+        except RlvError as exc:
+            raise RlvError(f"--{exc}") from None
+    return executor
 
 
 def check_seed(seed: int | None) -> int | None:

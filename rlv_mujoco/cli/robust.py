@@ -149,9 +149,9 @@ def worstcase(
     cfg = design_config(load_cfg(config, set_), design)
     check_seed(seed)
     console = console_for(json_)
-    with progress_bar("worst-case search", console) as update:
+    with executor_of(workers, scheduler) as executor, progress_bar("worst-case search", console) as update:
         result = worst_case(cfg, requirements=names, store_dir=from_dir, popsize=popsize, maxiter=maxiter,
-                            seed=seed, workers=workers_of(workers), scheduler=scheduler, progress=update)
+                            seed=seed, workers=workers_of(workers), executor=executor, progress=update)
     table = Table(title=f"Worst cases over the condition space ({result.landings} real landings)", title_justify="left")
     for column in ("requirement", "value", "limit", "margin", "found by"):
         table.add_column(column, justify="right")

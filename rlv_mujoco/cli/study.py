@@ -87,11 +87,31 @@ def optimize(
     if evals is not None and evals < 2 * settings.pop_size:
         raise RlvError(f"--evals: must be >= {2 * settings.pop_size}, got {evals}")
     settings = settings if evals is None else replace(settings, co_evals=evals)
+    if scheduler is not None and not robust:
+        raise RlvError("--scheduler: only the robust stage's landings run on a cluster (add --robust); the CO "
+                       "and its verification run here")
+    executor = executor_of(workers, scheduler)  # checked before the CO, not after it
     console = console_for(json_)
-    with phases_bar(console) as phases:
+    with executor, phases_bar(console) as phases:
         study = optimize_study(doe_dir, algorithm, seed=seed, settings=settings, workers=workers_of(workers),
                                progress=phases)
         draw_optimize_figures(StudyDir(doe_dir), study)
+        _optimized(console, doe_dir, algorithm, study)
+        payload = study.to_dict()
+        if robust:
+            stage = replace(ROBUST_QUICK if settings.quick else ROBUST_FULL, algorithm=algorithm)
+            result = robust_design(doe_dir, settings=settings, robust=stage, workers=workers_of(workers),
+                                   executor=executor, log=lambda message: console.print(message, highlight=False),
+                                   start=study, progress=phases)
+    if robust:
+        draw_robust_figures(doe_dir, stage, result)
+        _robust_table(console, result)
+        payload["robust"] = result.to_dict()
+    write_json_output(json_, payload)
+
+
+def _optimized(console: Console, doe_dir: Path, algorithm: str, study) -> None:
+    """What the CO found, printed as the command goes on."""
     optimum = study.optimum
     console.print(f"CO {algorithm.upper()}: {len(optimum.F)} Pareto points from "
                   f"{optimum.n_system_evals} system evaluations in {optimum.wall_time:.1f} s; "
@@ -100,17 +120,6 @@ def optimize(
         console.print(f"note: {note}")
     _optimum_tables(console, study)
     console.print("figures: " + ", ".join(study.figures.values()))
-    payload = study.to_dict()
-    if robust:
-        stage = replace(ROBUST_QUICK if settings.quick else ROBUST_FULL, algorithm=algorithm)
-        with phases_bar(console) as phases, executor_of(workers, scheduler) as executor:
-            result = robust_design(doe_dir, settings=settings, robust=stage, workers=workers_of(workers),
-                                   executor=executor, log=lambda message: console.print(message, highlight=False),
-                                   start=study, progress=phases)
-        draw_robust_figures(doe_dir, stage, result)
-        _robust_table(console, result)
-        payload["robust"] = result.to_dict()
-    write_json_output(json_, payload)
 
 
 def _robust_table(console: Console, result) -> None:

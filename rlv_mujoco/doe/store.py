@@ -204,6 +204,9 @@ class SampleStore:
         with self.connection:
             if self.meta():
                 raise RlvError(f"{self.path}: already holds a {self.kind}")
+            tables = {row[0] for row in self._query("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if tables & {"samples", "results"}:  # its settings were removed: what it holds is unknown
+                raise self._damaged("it holds results but no settings (its meta table is empty)")
             self.connection.execute(
                 f"CREATE TABLE samples (sample INTEGER PRIMARY KEY, {var_defs})"
             )
@@ -453,16 +456,18 @@ class SampleStore:
             out.setdefault(condition, {s: 0 for s in STATUSES})[status] = count
         return out
 
-    def to_csv(self, path: str | Path | None = None) -> Path:
-        """Write every result row to a CSV file (default ``DIR/doe.csv`` for a DOE) and return its path."""
+    def to_csv(self, path: str | Path | None = None, below: int | None = None) -> Path:
+        """Write every result row (``below``: of the samples numbered below it) to a CSV file
+        (default ``DIR/doe.csv`` for a DOE) and return its path."""
         path = Path(path) if path is not None else self.out_dir / self.csv_name
         columns = [c for c in self.columns() if c != DIGEST_COLUMN]
         tmp = path.with_name(path.name + ".tmp")
         with open(tmp, "w", newline="") as handle, self._reading():
             writer = csv.writer(handle)
             writer.writerow(columns)
+            where, params = ("", ()) if below is None else (" WHERE sample < ?", (int(below),))
             cursor = self.connection.execute(
-                f"SELECT {', '.join(map(_quote, columns))} FROM results ORDER BY sample, condition")
+                f"SELECT {', '.join(map(_quote, columns))} FROM results{where} ORDER BY sample, condition", params)
             while rows := cursor.fetchmany(5000):  # a store of any size, in flat memory
                 for row in rows:
                     writer.writerow(["" if v is None else repr(v) if isinstance(v, float) else v

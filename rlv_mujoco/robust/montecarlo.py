@@ -34,7 +34,7 @@ from ..doe import evaluate_into, evaluator_name
 from ..doe.evaluate import evaluate_sample, flatten_response
 from ..execution import Executor, executing
 from ..doe.store import SampleStore
-from ..errors import ConfigError, GeometryError, RlvError
+from ..errors import ConfigError, GeometryError, RlvError, whole_number
 from ..geometry import geometry
 from ..parallel import check_workers
 from .dispersion import DEFAULT_DURATION, as_conditions, sample_points
@@ -364,11 +364,12 @@ def check_samples(samples: Any, where: str = "samples") -> int:
     return int(samples)
 
 
-def _check_arguments(cfg: Config, samples, target, looks, workers, evaluator) -> tuple[float, list[int]]:
+def _check_arguments(cfg: Config, samples, seed, target, looks, workers, evaluator) -> tuple[float, list[int]]:
     """The target and the looks of a Monte Carlo, or a one-line error naming what is wrong."""
     if cfg.dispersion is None:
         raise ConfigError("dispersion: missing table (the touchdown distributions); see reference.toml, which `rlv init` writes")
     check_samples(samples)
+    whole_number("seed", seed, 0)
     target = cfg.requirements.failure_probability_max if target is None else float(target)
     if not 0.0 < target < 1.0:
         raise ConfigError(f"requirements.failure_probability_max (the target): must be in (0, 1), got {target:g}")
@@ -412,7 +413,7 @@ def run_montecarlo(
     inject a cheap one). ``progress(done, total)`` follows the landings.
     """
     start = time.perf_counter()
-    target, looks = _check_arguments(cfg, samples, target, looks, workers, evaluator)
+    target, looks = _check_arguments(cfg, samples, seed, target, looks, workers, evaluator)
     duration = cfg.condition_space.duration if cfg.condition_space is not None else DEFAULT_DURATION
     expected = {"kind": "montecarlo", "design": design_vector(cfg), "dispersion": cfg.raw["dispersion"],
                 "seed": int(seed), "duration": duration, "sampler": SAMPLER,
@@ -451,7 +452,7 @@ def run_montecarlo(
             if result.verdict != "undecided":
                 break
         if kept is not None and n <= CSV_LANDINGS:
-            store.to_csv()  # DIR/montecarlo.csv: every landing, for a spreadsheet
+            store.to_csv(below=n)  # DIR/montecarlo.csv: the landings of the result, for a spreadsheet
     result.out_dir, result.evaluated = kept, evaluated
     result.wall_time = time.perf_counter() - start
     return result

@@ -30,6 +30,8 @@ from typing import Sequence
 
 from scipy.stats import beta, binomtest
 
+from ..errors import ConfigError
+
 CONFIDENCE = 0.95
 VERDICTS = ("meets", "fails", "undecided")
 
@@ -165,7 +167,10 @@ def decide(failures: int, samples: int, target: float, looks: int = 1,
 
 def check_looks(looks: Sequence[int], samples: int) -> list[int]:
     """``looks`` as a sorted list of distinct counts in [1, samples] that ends at ``samples``."""
-    out = sorted(set(int(n) for n in looks))
+    try:
+        out = sorted(set(int(n) for n in looks))
+    except (TypeError, ValueError):
+        out = []
     if not out or out[0] < 1 or out[-1] != samples:
-        raise ValueError(f"looks: must be counts in [1, {samples}] ending at {samples}, got {list(looks)}")
+        raise ConfigError(f"looks: must be counts in [1, {samples}] ending at {samples}, got {looks!r}")
     return out

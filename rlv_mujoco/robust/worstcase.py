@@ -38,7 +38,7 @@ from ..config import CONDITION_DIMENSIONS, Config, ConditionSpace, design_vector
 from ..errors import ConfigError, GeometryError, RlvError
 from ..geometry import geometry
 from ..landing import load_compiled_laws
-from ..execution import Executor
+from ..execution import Executor, executing
 from ..parallel import check_workers
 from .dispersion import as_conditions
 from .montecarlo import DATABASE_NAME, MonteCarloStore
@@ -153,6 +153,8 @@ def montecarlo_seeds(store_dir: str | Path, cfg: Config, per_requirement: int) -
     notes, worst = [], {name: [] for name in REQUIREMENTS}  # per requirement: a heap of (-margin, sample, point)
     with MonteCarloStore(store_dir) as store:
         meta = store.meta()
+        if not meta:
+            raise ConfigError(f"{store_dir}: its {DATABASE_NAME} holds no Monte Carlo (no settings stored)")
         for r in store.iter_results():  # one pass, in flat memory: a Monte Carlo of any size
             if "untrusted" in failure_modes(r, cfg.requirements):
                 continue
@@ -258,12 +260,13 @@ def worst_case(
     lander: Lander | None = None,
     progress: Progress | None = None,
     scheduler: Any = None,
+    executor: Executor | None = None,
 ) -> WorstCaseResult:
     """The worst landing of ``cfg`` (its own design) inside ``cfg.condition_space`` for each of
     ``requirements`` (module docstring). ``store_dir``: a Monte Carlo of :func:`run_montecarlo`
     whose worst landings seed the search. ``lander(conditions) -> records``: the landings
-    (default: real ones on ``workers`` processes, or Dask with ``scheduler``; a test can inject a
-    cheap one)."""
+    (default: real ones on ``executor``, else on ``workers`` processes or Dask with ``scheduler``;
+    a test can inject a cheap one)."""
     start = time.perf_counter()
     space = cfg.condition_space
     if space is None:
@@ -300,7 +303,7 @@ def worst_case(
         seeds = np.array([fold_into_space(p, space, turns, mirror) for p in seeds]).reshape(-1, len(CONDITION_DIMENSIONS))
     budget = len(corners) + len(seeds) + len(requirements) * popsize * maxiter
     rng = np.random.default_rng(seed)
-    with _lander(cfg, lander, workers, scheduler) as land:
+    with _lander(cfg, lander, workers, scheduler, executor) as land:
         landings = _Landings(land, space.duration, progress, budget)
         landings.land(corners, "corner")
         landings.land(seeds, "montecarlo")
@@ -329,7 +332,8 @@ def _worst_of(landings: _Landings, cfg: Config, requirement, asked: int) -> Wors
 
 
 @contextmanager
-def _lander(cfg: Config, lander: Lander | None, workers: int, scheduler: Any = None) -> Iterator[Lander]:
+def _lander(cfg: Config, lander: Lander | None, workers: int, scheduler: Any = None,
+            executor: Executor | None = None) -> Iterator[Lander]:
     """The landings: the injected ``lander``, or run_conditions on one executor kept for the
     whole search (local processes, or Dask)."""
     if lander is not None:
@@ -338,5 +342,5 @@ def _lander(cfg: Config, lander: Lander | None, workers: int, scheduler: Any = N
     geo = geometry(cfg)
     if not geo.valid:  # every landing would fail for the same reason: say it once
         raise GeometryError(f"invalid leg topology: {geo.reason}")
-    with Executor(workers, scheduler, load_compiled_laws) as executor:
-        yield lambda conditions: run_conditions(cfg, conditions, executor=executor)
+    with executing(executor, workers, scheduler, load_compiled_laws) as run:
+        yield lambda conditions: run_conditions(cfg, conditions, executor=run)
