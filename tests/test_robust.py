@@ -644,3 +644,26 @@ def test_a_large_monte_carlo_keeps_its_statistics_not_its_rows(reference_cfg, tm
     assert len(small.records) == 50 and large.records == []
     assert (large.samples, large.failures, large.p_fail_upper, large.worst, large.influence) == \
         (small.samples, small.failures, small.p_fail_upper, small.worst, small.influence)
+
+
+def test_the_influence_is_the_rank_correlation_worked_out_here(reference_cfg, tmp_path):
+    """Each dimension's Spearman correlation with each requirement's margin over the trusted
+    landings, headings folded to their angle from the nearest leg: ranks and a correlation
+    coefficient worked out here from the stored rows."""
+    from scipy.stats import rankdata
+    from rlv_mujoco.robust.verdict import REQUIREMENTS, failure_modes
+
+    result = run_montecarlo(reference_cfg, 300, out_dir=tmp_path, seed=8, evaluator=toy_landing)
+    ok = [r for r in result.records if "untrusted" not in failure_modes(r, reference_cfg.requirements)]
+    for name, requirement in REQUIREMENTS.items():
+        margin = np.array([requirement.margin(float(r[requirement.response]), reference_cfg.requirements) for r in ok])
+        for dim in CONDITION_DIMENSIONS:
+            x = np.array([float(r[dim]) for r in ok])
+            if dim.endswith("heading_deg"):
+                x = np.minimum(x % 90.0, 90.0 - x % 90.0)
+            got = result.influence[name][dim]
+            if np.ptp(x) == 0 or np.ptp(margin) == 0:
+                assert got is None
+            else:
+                expected = np.corrcoef(rankdata(x), rankdata(margin))[0, 1]
+                assert got == pytest.approx(expected, abs=1e-12), (name, dim)

@@ -17,6 +17,7 @@ local worker processes or Dask.
 
 from __future__ import annotations
 
+import array
 import json
 import tempfile
 import time
@@ -234,7 +235,8 @@ def summarise(cfg: Config, records: Iterable[Mapping[str, Any]], *, target: floa
     n = k = 0
     modes = {m: 0 for m in FAILURE_MODES}
     worst: dict[str, tuple[float, dict]] = {}
-    untrusted, kept, ranked = [], [], []
+    untrusted, kept = [], []
+    ranked = array.array("d")  # RANKED_COLUMNS of the first INFLUENCE_LANDINGS trusted landings, flat: 8 bytes a value
     for r in records:
         verdict = failure_modes(r, req)
         n += 1
@@ -249,8 +251,8 @@ def summarise(cfg: Config, records: Iterable[Mapping[str, Any]], *, target: floa
                 margin = requirement.margin(float(r[requirement.response]), req)
                 if name not in worst or margin < worst[name][0]:
                     worst[name] = (margin, dict(r))
-            if len(ranked) < INFLUENCE_LANDINGS:
-                ranked.append({key: r[key] for key in (*CONDITION_DIMENSIONS, *RESPONSES_RANKED)})
+            if len(ranked) < INFLUENCE_LANDINGS * len(RANKED_COLUMNS):
+                ranked.extend(float(r[key]) for key in RANKED_COLUMNS)
         if kept is not None:
             kept.append(dict(r))
             if len(kept) > keep:
@@ -263,7 +265,7 @@ def summarise(cfg: Config, records: Iterable[Mapping[str, Any]], *, target: floa
         p_fail_low=low, p_fail_high=high, p_fail_upper=upper_bound(k, n, confidence), target=target,
         meets_target=last.verdict == "meets", verdict=last.verdict, modes=modes,
         worst=tables, worst_runs=runs, seed=seed,
-        looks=list(looks), design=design_vector(cfg), influence=influence(cfg, ranked, trusted=True),
+        looks=list(looks), design=design_vector(cfg), influence=_influence(cfg, dict(zip(RANKED_COLUMNS, _columns(ranked)))),
         untrusted=untrusted, samples_for_no_failure=samples_for_no_failure(target, confidence),
         confidence=confidence, records=kept or [],
     )
@@ -304,22 +306,36 @@ def feature(records: Sequence[Mapping[str, Any]], dim: str) -> np.ndarray:
     return x
 
 
-def influence(cfg: Config, records: Sequence[Mapping[str, Any]],
-              trusted: bool = False) -> dict[str, dict[str, float | None]]:
+def influence(cfg: Config, records: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, float | None]]:
     """Spearman rank correlation of each condition dimension (:func:`feature`) with each
-    requirement's margin over the trusted landings (``trusted``: ``records`` are only those, and
-    need hold only the dimensions and the responses): ``{"stroke": {"pitch_deg": -0.61, ...}, ...}``
+    requirement's margin over the trusted landings: ``{"stroke": {"pitch_deg": -0.61, ...}, ...}``
     (None for a dimension that does not vary, or fewer than 3 landings)."""
+    ok = [r for r in records if "untrusted" not in failure_modes(r, cfg.requirements)]
+    return _influence(cfg, {key: np.array([float(r[key]) for r in ok]) for key in RANKED_COLUMNS})
+
+
+#: What the influence ranking keeps of each trusted landing: its conditions and the responses judged.
+RANKED_COLUMNS = (*CONDITION_DIMENSIONS, *RESPONSES_RANKED)
+
+
+def _columns(values: array.array) -> np.ndarray:
+    """Flat ranked values as one row per RANKED_COLUMNS entry."""
+    return np.array(values, dtype=float).reshape(-1, len(RANKED_COLUMNS)).T
+
+
+def _influence(cfg: Config, columns: Mapping[str, np.ndarray]) -> dict[str, dict[str, float | None]]:
+    """:func:`influence` from columns of trusted landings (``RANKED_COLUMNS`` -> values)."""
     req = cfg.requirements
-    ok = list(records) if trusted else [r for r in records if "untrusted" not in failure_modes(r, req)]
+    n = len(columns[CONDITION_DIMENSIONS[0]])
     out: dict[str, dict[str, float | None]] = {}
     for name, requirement in REQUIREMENTS.items():
-        margin = np.array([requirement.margin(float(r[requirement.response]), req) for r in ok])
+        margin = np.array([requirement.margin(float(v), req) for v in columns[requirement.response]])
         row: dict[str, float | None] = {}
         for dim in CONDITION_DIMENSIONS:
-            x = feature(ok, dim) if ok else np.array([])
+            x = columns[dim]
+            x = np.abs((x + 45.0) % 90.0 - 45.0) if dim in HEADING_DIMENSIONS else x  # as feature() ranks it
             row[dim] = (float(spearmanr(x, margin).statistic)
-                        if len(ok) >= 3 and np.ptp(x) > 0 and np.ptp(margin) > 0 else None)
+                        if n >= 3 and np.ptp(x) > 0 and np.ptp(margin) > 0 else None)
         out[name] = row
     return out
 
