@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["landing", "landing_instructions", "pin", "recording", "doe", "native_rollout", "native_settings", "native_batch",
-         "montecarlo", "montecarlo_scale", "cluster_paper", "surrogate", "fit", "amga", "asa", "reproduce", "robust_stage"]
+         "montecarlo", "montecarlo_scale", "montecarlo_memory", "cluster_paper", "surrogate", "fit", "amga", "asa", "reproduce", "robust_stage"]
 HEADER = """# Benchmarks
 
 Speed targets are shown here, never asserted in tests. Every section comes from a script in
