@@ -29,8 +29,6 @@ a Dask worker warms up on its first task.
 from __future__ import annotations
 
 import logging
-import signal
-import threading
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
@@ -84,7 +82,7 @@ def dask_client(scheduler: Any, workers: int | None = None):
         # driver, in the same process group, handles it and closes the cluster; the workers
         # would print a traceback each. The dashboard on a free port (":0"), so that two runs
         # at once do not warn about port 8787; the library does not print, nor should Dask.
-        with _sigint_ignored():
+        with deaf_to_ctrl_c(True):
             cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address=":0", silence_logs=logging.CRITICAL)
         try:
@@ -106,19 +104,6 @@ def dask_client(scheduler: Any, workers: int | None = None):
         yield client
     finally:
         client.close()
-
-
-@contextmanager
-def _sigint_ignored():
-    """SIGINT ignored while processes are started from the main thread (elsewhere: as it is)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 class Executor:
