@@ -197,3 +197,43 @@ def test_a_1e9_perturbation_leaves_the_search_path_unchanged(reference_cfg):
     assert SearchSettings(method="cobyla").method == "cobyla"
     with pytest.raises(RlvError, match="robust.method"):
         SearchSettings(method="nelder-mead")
+
+
+def test_the_penalty_ranks_a_design_breaking_only_the_quantile_beside_the_feasible_ones():
+    """search.penalty (docs/robust.md): w = 3 ranks a design whose quantile is 0.01 short by its
+    objective + 0.03, before a feasible design of a worse objective; w = 0 (the tiers) after every
+    feasible one; a design breaking any other constraint after both, whatever w."""
+    from rlv_mujoco.robust.search import INFEASIBLE, Evaluation, _fitness
+
+    def design(objective, quantile, other=0.1):
+        return Evaluation([0.5], {"p0": 1.0}, objective, {"tail_quantile": quantile, "cond1.s_max": other},
+                          30.0, 4.0, quantile)
+
+    short, feasible, broken = design(0.60, -0.01), design(0.64, 0.002), design(0.30, 0.05, other=-0.2)
+    assert _fitness(short, 3.0) == pytest.approx(0.63) and _fitness(feasible, 3.0) == pytest.approx(0.64)
+    assert _fitness(short, 0.0) == pytest.approx(INFEASIBLE + 0.01) and _fitness(feasible, 0.0) < INFEASIBLE
+    assert _fitness(broken, 3.0) == _fitness(broken, 0.0) == pytest.approx(2 * INFEASIBLE + 0.2)
+    with pytest.raises(RlvError, match="robust.penalty"):
+        SearchSettings(penalty=-1.0)
+    with pytest.raises(RlvError, match="robust.penalty"):
+        SearchSettings(penalty=True)
+
+
+def test_with_or_without_the_penalty_the_search_ends_on_the_constraint(reference_cfg):
+    """On the closed-form problem of two variables pulling against each other the optimum lies on
+    the quantile's constraint: the tiers (w = 0) and the penalty (w = 3, above the constraint's
+    multiplier) both end on it; the penalty's design is no worse, and the rounds go on while a
+    restart still improves the objective."""
+    cfg = with_overrides(reference_cfg, {"design_space": {"p0": [2.5e6, 5.0e6], "orifice_comp": [5.0e-5, 1.2e-4]}})
+    baseline = {"a_max": 30.0, "l_max": 4.0875, "s_max_cond1": 0.126, "s_max_cond2": 0.160, "c_min_cond2": 0.89}
+    runs = {w: robust_search(cfg, design_vector(cfg), baseline, 0.001, land=_two_variable_land,
+                             settings=SearchSettings(landings=1000, tail=40, tail_set=80, max_evals=40, rounds=4,
+                                                     sigma=0.25, penalty=w)) for w in (0.0, 3.0)}
+    for run in runs.values():
+        assert 0.0 <= run.evaluation.constraints["tail_quantile"] < 0.01
+        objectives = [r.best.objective for r in run.rounds]
+        # a round is followed by another only while it improved on the one before (or was round 1)
+        for k in range(1, len(objectives) - 1):
+            assert objectives[k - 1] - objectives[k] >= 1e-3 * abs(objectives[k]) \
+                or not 0.0 <= run.rounds[k].full_quantile <= 0.01
+    assert runs[3.0].evaluation.objective <= runs[0.0].evaluation.objective * (1 + 1e-3)

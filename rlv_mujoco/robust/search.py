@@ -17,13 +17,14 @@ negative when broken) is smooth in the design for a fixed touchdown. So the sear
    and L_max, as ``a_max / a_max_baseline + length_weight * L_max / L_max_baseline``, subject to
    that quantile >= 0, every two-condition requirement, L_max not above the baseline's and, when
    asked, the paper's trade-off (strokes not above the baseline's, c_min down at most a share):
-   COBYLA (deterministic, derivative-free, from the current design, in the design space scaled to
-   [0, 1]) on real landings of cond1, cond2 and the tail set;
-4. lands the search's best design on the whole set again: when its own quantile there is within
-   ``settle_tolerance`` above 0 the rounds stop; otherwise (its tail moved to other touchdowns,
-   and the tail set over- or under-states it) the next round starts from it with its own tail
-   set. The answer is the best design of the rounds whose own quantile on the whole set meets
-   the requirement.
+   a rank-based CMA-ES (:mod:`.cmaes`; a design short only of the quantile ranked beside the
+   feasible ones by an exact L1 penalty, ``penalty``), or COBYLA for comparison, in the design
+   space scaled to [0, 1], on real landings of cond1, cond2 and the tail set;
+4. lands the round's best design on the whole set again, and the next round (a fresh CMA-ES,
+   half the step) starts from it with its own tail set; the rounds stop early only when that
+   design has settled (its own quantile on the whole set within ``settle_tolerance`` above 0)
+   and the round improved the objective by less than ``restart_gain``. The answer is the best
+   design of the rounds whose own quantile on the whole set meets the requirement.
 
 Every landing of the search is memoised in a SQLite file on the design's and the touchdowns'
 digest, so an interrupted search replays what it had (COBYLA is deterministic) and loses nothing.
@@ -54,7 +55,9 @@ from .dispersion import DEFAULT_DURATION, as_conditions, sample_points
 from .verdict import REQUIREMENTS, failure_modes
 
 #: The search's version, in every cache key of its results: raise it with any change that moves them.
-SEARCH_VERSION = 3
+SEARCH_VERSION = 4
+#: The landing memo's version, in every memo key: raise it with any change of what a landing records.
+MEMO_VERSION = 3
 #: The margin given to a landing that tipped, or whose run cannot be trusted: a full failure.
 FAILED_MARGIN = -1.0
 
@@ -142,11 +145,15 @@ class SearchSettings:
     how many of them each design is judged on (the round's start design's worst); ``tail``: how
     many of a design's worst in that set its tail is fitted to; ``seed``: their seed; ``max_evals``: COBYLA's landing
     batches per round (its restarts included); ``restart_gain``: COBYLA is restarted from its best
-    while a restart improves the objective by this much (relative); ``rounds``: rounds at most; ``rhobeg``/``rhoend``: COBYLA's first and last
+    while a restart improves the objective by this much (relative), and the rounds go on while a
+    round does (or its design has not settled); ``rounds``: rounds at most; ``rhobeg``/``rhoend``: COBYLA's first and last
     trust radius in the scaled design space; ``length_weight``: the weight of L_max beside a_max;
     ``tail_fit``: the tail of :func:`tail_quantile`; ``settle_tolerance``: the rounds stop when the
     best design's quantile on all the touchdowns is in [0, this] (a relative margin: 1 % is 1.65 mm
-    of stroke)."""
+    of stroke); ``penalty``: 0 ranks a design that breaks only the quantile
+    after every feasible one (tiers, :func:`_fitness`), w > 0 ranks it beside them by its
+    objective + w x the quantile's violation (an exact L1 penalty when w is above the
+    constraint's Lagrange multiplier: the same optimum, approached from both sides)."""
 
     landings: int = 1000
     tail: int = 40
@@ -154,7 +161,7 @@ class SearchSettings:
     seed: int = 1
     max_evals: int = 150
     restart_gain: float = 1e-3
-    rounds: int = 2
+    rounds: int = 4
     rhobeg: float = 0.1
     rhoend: float = 2e-3
     length_weight: float = 0.05
@@ -164,6 +171,7 @@ class SearchSettings:
     sigma: float = 0.25
     popsize: int = 0
     cma_seed: int = 1
+    penalty: float = 3.0
 
     def __post_init__(self):
         for name in ("landings", "tail", "max_evals", "rounds"):
@@ -191,6 +199,9 @@ class SearchSettings:
                 or self.popsize == 1:
             raise RlvError(f"robust.popsize: must be 0 (the default 4 + 3 ln n) or a whole number >= 2, "
                            f"got {self.popsize!r}")
+        if isinstance(self.penalty, bool) or not isinstance(self.penalty, (int, float)) \
+                or not 0.0 <= self.penalty <= 5.0:
+            raise RlvError(f"robust.penalty: must be a number in [0, 5], got {self.penalty!r}")
         if not 0.0 <= self.length_weight <= 10.0:
             raise RlvError(f"robust.length_weight: must be in [0, 10], got {self.length_weight!r}")
 
@@ -296,7 +307,7 @@ class Lander:
         self.progress, self.planned = progress, planned  # progress(landings made, at most planned)
 
     def _key(self, design: Mapping[str, float], conditions: list[dict]) -> str:
-        return _digest({"version": SEARCH_VERSION, "config": self.cfg.digest(), "design": dict(design),
+        return _digest({"version": MEMO_VERSION, "config": self.cfg.digest(), "design": dict(design),
                         "conditions": [{k: v for k, v in c.items() if k not in ("name", "source")} for c in conditions]})
 
     def __call__(self, design: Mapping[str, float], conditions: list[dict]) -> list[dict]:
@@ -545,6 +556,7 @@ def robust_search(cfg: Config, start: Mapping[str, float], baseline: Mapping[str
     lander = Lander(cfg, land, store, progress, planned, land_many)
     rounds: list[SearchRound] = []
     design, result_eval, stop = dict(start), None, "rounds used up"
+    previous = None  # the last round's best objective
     try:
         for r in range(1, settings.rounds + 1):
             margins = _margins(lander, cfg, design, conditions)
@@ -578,14 +590,20 @@ def robust_search(cfg: Config, start: Mapping[str, float], baseline: Mapping[str
             full = _margins(lander, cfg, best.design, conditions)
             full_q = tail_quantile(np.sort(full)[:settings.tail], len(conditions), p, settings.tail_fit)
             gap = min(gap, abs(full_q), abs(settings.settle_tolerance - full_q))  # the settling test
+            # whether the round still paid (the rounds go on while it does): a comparison too
+            gained = previous is None or previous - best.objective >= settings.restart_gain * abs(best.objective)
+            if previous is not None:
+                gap = min(gap, abs(previous - best.objective - settings.restart_gain * abs(best.objective)))
             rounds.append(SearchRound(r, dict(design), start_q, tail, best, full_q, int(np.sum(full < 0)),
                                       len(problem.history), message, history, gap))
             say(f"  search round {r}: best a_max {best.a_max:.3f} m/s^2, L_max {best.l_max:.4f} m; its quantile "
                 f"{best.quantile:+.4f} on the tail set, {full_q:+.4f} on all ({int(np.sum(full < 0))} fail)")
             design = dict(best.design)
-            if 0.0 <= full_q <= settings.settle_tolerance:  # its own tail agrees with the set's: settled
+            # settled (its own tail agrees with the set's) and the restart no longer pays
+            if 0.0 <= full_q <= settings.settle_tolerance and not gained:
                 stop = "converged"
                 break
+            previous = best.objective
     finally:
         store.close()
     # the best design of any round whose own quantile on all the touchdowns met the requirement
@@ -602,17 +620,22 @@ def _margins(lander: Lander, cfg: Config, design: Mapping[str, float], condition
     return np.array([landing_margin(r, cfg.requirements) for r in records])
 
 
-def _fitness(evaluation: Evaluation) -> float:
-    """What CMA-ES ranks, in three tiers (:data:`INFEASIBLE`): the objective of a feasible
-    design; INFEASIBLE plus the tail quantile's violation for a design that meets every other
-    constraint; 2 INFEASIBLE plus the sum of the other violations for the rest (whose tail set is
-    not landed: the two-condition requirements, the trade-off and the kinematics come first)."""
+def _fitness(evaluation: Evaluation, penalty: float = 0.0) -> float:
+    """What CMA-ES ranks (:data:`INFEASIBLE`): the objective of a feasible design; for a design
+    that meets every constraint but the tail quantile, its objective + ``penalty`` x the
+    quantile's violation (beside the feasible ones: an exact L1 penalty), or with ``penalty`` 0
+    INFEASIBLE plus the violation (after every feasible one); 2 INFEASIBLE plus the sum of the
+    other violations for the rest (whose tail set is not landed: the two-condition requirements,
+    the trade-off and the kinematics come first)."""
     if evaluation.feasible:
         return float(evaluation.objective)
     others = sum(max(0.0, -v) for k, v in evaluation.constraints.items() if k != "tail_quantile")
     if others > 0.0:
         return 2 * INFEASIBLE + float(others)
-    return INFEASIBLE + max(0.0, -float(evaluation.constraints["tail_quantile"]))
+    violation = max(0.0, -float(evaluation.constraints["tail_quantile"]))
+    if penalty > 0.0:  # objective (about 1) + penalty (<= 5) x violation: below 2 INFEASIBLE (violation < 3)
+        return float(evaluation.objective) + penalty * violation
+    return INFEASIBLE + violation
 
 
 def _tier_distance(evaluation: Evaluation) -> float:
@@ -641,7 +664,7 @@ def _cma(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings, sigma
     def fitness(points: np.ndarray) -> list[float]:
         evaluations = problem.evaluate_many(list(points))  # a generation's landings as one batch
         tiers.extend(_tier_distance(e) for e in evaluations)
-        return [_fitness(e) for e in evaluations]
+        return [_fitness(e, settings.penalty) for e in evaluations]
 
     def progress(generation: int, best: float, step: float) -> None:
         if generation % 5 == 0:
