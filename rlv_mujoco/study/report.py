@@ -419,7 +419,8 @@ def price_points(result: RobustStudy) -> list[dict]:
         points.append(_mc_point(result.start.montecarlo, result.start.landings["cond1"]["a_max"], "two-condition",
                                 "two-condition optimum", "two-condition"))
     total = int(result.settings["search"]["landings"])
-    for search in result.searches:
+    for i, search in enumerate(result.searches):
+        prefix = f"s{i + 1}" if len(result.searches) > 1 else ""  # which search, when the stage ran several
         for rnd in search.result.rounds:
             if rnd.best is None or rnd.full_failures is None:
                 continue
@@ -427,7 +428,8 @@ def price_points(result: RobustStudy) -> list[dict]:
             low, high = clopper_pearson(k, total)
             points.append({"kind": "mc", "a_max": rnd.best.a_max, "p": k / total if k else None, "low": low,
                            "high": high if k else upper_bound(0, total), "group": "search",
-                           "legend": "search rounds (on its common touchdowns)", "text": f"r{rnd.round}"})
+                           "legend": "search rounds (on its common touchdowns)",
+                           "text": f"{prefix}r{rnd.round}"})
     for attempt in result.attempts:
         accepted = attempt.acceptance["meets_target"]
         points.append(_mc_point(attempt.acceptance, attempt.evaluation.a_max, "accepted" if accepted else "refused",

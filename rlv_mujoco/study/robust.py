@@ -67,8 +67,8 @@ from .results import (
 )
 from .steps import optimize_study
 
-__all__ = ["RobustStage", "robust_design", "design_index", "write_design_file", "stage_montecarlos",
-           "comparison_rows"]
+__all__ = ["RobustStage", "robust_design", "held_tradeoff", "design_index", "write_design_file",
+           "stage_montecarlos", "comparison_rows"]
 
 
 def design_index(target: float, robust: RobustSettings) -> tuple[float, float]:
@@ -79,6 +79,14 @@ def design_index(target: float, robust: RobustSettings) -> tuple[float, float]:
         return float(norm.isf(target)), float(target)
     p_design = design_probability(target, robust.acceptance_samples, robust.power)
     return float(norm.isf(p_design)), float(p_design)
+
+
+def held_tradeoff(cfg) -> TradeOff | None:
+    """The paper's trade-off the search holds, from the config's ``[robust]`` (None: none asked)."""
+    held = cfg.robust
+    if held.hold_baseline_strokes or held.clearance_drop_max is not None:
+        return TradeOff(held.hold_baseline_strokes, held.clearance_drop_max)
+    return None
 
 
 # --- the stage -------------------------------------------------------------------------------------
@@ -147,9 +155,7 @@ class RobustStage:
     # -- the steps --------------------------------------------------------------------------------
 
     def search(self, name: str, design: Mapping[str, float], baseline: Mapping[str, float], p: float) -> SearchStep:
-        held = self.cfg.robust
-        tradeoff = TradeOff(held.hold_baseline_strokes, held.clearance_drop_max) \
-            if held.hold_baseline_strokes or held.clearance_drop_max is not None else None
+        tradeoff = held_tradeoff(self.cfg)
         label = name if p == self._p_design else f"{name}_p{p:.3g}"
         inputs = {"config": self.cfg.digest(), "start": dict(design), "baseline": dict(baseline), "p": p,
                   "settings": self.robust.search.to_dict(), "version": SEARCH_VERSION}
