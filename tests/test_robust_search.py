@@ -10,8 +10,8 @@ from scipy.stats import genpareto
 from rlv_mujoco.config import CONDITION_DIMENSIONS, design_vector, with_overrides
 from rlv_mujoco.errors import RlvError
 from rlv_mujoco.robust.dispersion import sample_points
-from rlv_mujoco.robust.search import (FAILED_MARGIN, SearchSettings, landing_margin, robust_search,
-                                      tail_quantile, tail_shape)
+from rlv_mujoco.robust.search import FAILED_MARGIN, SearchSettings, landing_margin, robust_search
+from rlv_mujoco.robust.tail import tail_quantile, tail_shape
 
 
 def _record(**values):
