@@ -303,8 +303,11 @@ def _count(out: Path) -> int:
 def _start(out: Path, samples: int, extra=()) -> subprocess.Popen:
     args = ["montecarlo", str(REFERENCE), "--set", "condition_space.duration=0.3", "-j", "2", "--out", str(out),
             "--samples", str(samples), *extra]
+    # Ctrl-C heard whatever this process's disposition: an in-process CLI test interrupted earlier
+    # leaves it ignored here (the CLI ignores more Ctrl-C on its way out), and a child keeps it
     return subprocess.Popen(CLI + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=_env(), start_new_session=True)
+                            env=_env(), start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _wait_rows(proc: subprocess.Popen, out: Path, rows: int, timeout: float = 60.0) -> None:
