@@ -114,7 +114,7 @@ def test_the_search_finds_the_least_p0_whose_stroke_quantile_holds(reference_cfg
                            memo=tmp_path / "memo.sqlite", progress=lambda done, total: counted.append((done, total)))
     assert result.stop == "converged" and result.design is not None
     # progress: the landings made, rising to the search's own count, of the rounds' budget
-    planned = settings.rounds * (2 * settings.landings + settings.max_evals * (settings.tail_set + 2))
+    planned = (settings.rounds + 1) * settings.landings + settings.rounds * settings.max_evals * (settings.tail_set + 2)
     assert counted[-1] == (result.landings, planned) and all(b[0] > a[0] for a, b in zip(counted, counted[1:]))
     exact = _exact_p0(cfg, p)
     # the fitted tail of 60 of 2000 landings: within 3 % of the exact quantile's p0
@@ -237,3 +237,35 @@ def test_with_or_without_the_penalty_the_search_ends_on_the_constraint(reference
             assert objectives[k - 1] - objectives[k] >= 1e-3 * abs(objectives[k]) \
                 or not 0.0 <= run.rounds[k].full_quantile <= 0.01
     assert runs[3.0].evaluation.objective <= runs[0.0].evaluation.objective * (1 + 1e-3)
+
+
+def test_screening_lands_fewer_tail_sets_and_changes_no_choice(reference_cfg):
+    """search.screen (docs/robust.md): a design whose objective is already above its generation's
+    mu-th best fitness (or above the best feasible objective) cannot be selected, so its tail set is
+    not landed. The search then makes exactly the same choices as one landing every tail set: the
+    same rounds, the same best designs bit for bit, the same objective for every design both
+    landed; and fewer landings."""
+    cfg = with_overrides(reference_cfg, {"design_space": {"p0": [2.5e6, 5.0e6], "orifice_comp": [5.0e-5, 1.2e-4]}})
+    baseline = {"a_max": 30.0, "l_max": 4.0875, "s_max_cond1": 0.126, "s_max_cond2": 0.160, "c_min_cond2": 0.89}
+    runs = {flag: robust_search(cfg, design_vector(cfg), baseline, 0.001, land=_two_variable_land,
+                                settings=SearchSettings(landings=1000, tail=40, tail_set=80, max_evals=40, rounds=3,
+                                                        sigma=0.25, screen=flag)) for flag in (False, True)}
+    full, screened = runs[False], runs[True]
+    assert [r.best.design for r in screened.rounds] == [r.best.design for r in full.rounds]
+    assert screened.design == full.design and [r.evaluations for r in screened.rounds] == [
+        r.evaluations for r in full.rounds]
+    skipped = 0
+    for r1, r2 in zip(full.rounds, screened.rounds):
+        for a, b in zip(r1.history, r2.history):
+            assert b[:2] == a[:2]  # the objective and a_max: known before the tail set
+            if math.isnan(b[2]) and not math.isnan(a[2]):  # screened: its tail set not landed
+                skipped += 1
+                assert a[3] == 0.0 or a[0] >= r2.best.objective  # never the round's best
+            elif math.isnan(a[2]):  # no tail set in either: a two-condition requirement broken
+                assert math.isnan(b[2]) and b[3] == a[3]
+            else:
+                assert b[2:] == a[2:]
+    assert skipped > 0 and screened.landings < full.landings
+    assert screened.landings == full.landings - 80 * skipped
+    with pytest.raises(RlvError, match="robust.screen"):
+        SearchSettings(screen=1)

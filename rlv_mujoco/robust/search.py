@@ -56,7 +56,7 @@ from .tail import TAILS, tail_quantile
 from .verdict import REQUIREMENTS, failure_modes
 
 #: The search's version, in every cache key of its results: raise it with any change that moves them.
-SEARCH_VERSION = 4
+SEARCH_VERSION = 5
 #: The landing memo's version, in every memo key: raise it with any change of what a landing records.
 MEMO_VERSION = 3
 #: The margin given to a landing that tipped, or whose run cannot be trusted: a full failure.
@@ -102,7 +102,7 @@ class SearchSettings:
 
     landings: int = 1000
     tail: int = 40
-    tail_set: int = 80
+    tail_set: int = 60
     seed: int = 1
     max_evals: int = 150
     restart_gain: float = 1e-3
@@ -117,8 +117,23 @@ class SearchSettings:
     popsize: int = 0
     cma_seed: int = 1
     penalty: float = 3.0
+    schedule: tuple = ((20, 12, 200), (40, 24, 150))
+    screen: bool = True
 
     def __post_init__(self):
+        try:
+            schedule = tuple(tuple(int(v) if not isinstance(v, bool) and float(v) == int(v) else None for v in row)
+                             for row in self.schedule)
+        except (TypeError, ValueError):
+            schedule = None
+        if schedule is None or any(len(row) != 3 or None in row for row in schedule):
+            raise RlvError(f"robust.schedule: expected rounds of [tail_set, tail, max_evals] whole numbers, "
+                           f"got {self.schedule!r}")
+        object.__setattr__(self, "schedule", schedule)
+        for r, (tail_set, tail, evals) in enumerate(schedule, 1):
+            if not (3 <= tail <= tail_set <= self.landings and evals >= 1):
+                raise RlvError(f"robust.schedule: round {r} needs 3 <= tail <= tail_set <= landings = "
+                               f"{self.landings} and max_evals >= 1, got {[tail_set, tail, evals]}")
         for name in ("landings", "tail", "max_evals", "rounds"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -147,11 +162,21 @@ class SearchSettings:
         if isinstance(self.penalty, bool) or not isinstance(self.penalty, (int, float)) \
                 or not 0.0 <= self.penalty <= 5.0:
             raise RlvError(f"robust.penalty: must be a number in [0, 5], got {self.penalty!r}")
+        if not isinstance(self.screen, bool):
+            raise RlvError(f"robust.screen: must be true or false, got {self.screen!r}")
         if not 0.0 <= self.length_weight <= 10.0:
             raise RlvError(f"robust.length_weight: must be in [0, 10], got {self.length_weight!r}")
 
+    def sizes(self, round_: int) -> tuple[int, int, int]:
+        """(tail_set, tail, max_evals) of round ``round_`` (from 1): the schedule's, else the last sizes."""
+        if round_ <= len(self.schedule):
+            return self.schedule[round_ - 1]
+        return self.tail_set, self.tail, self.max_evals
+
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        out = dataclasses.asdict(self)
+        out["schedule"] = [list(row) for row in self.schedule]
+        return out
 
 
 @dataclass(frozen=True)
@@ -292,6 +317,7 @@ class RobustProblem:
         self.named = [named_condition(cfg, "cond1"), named_condition(cfg, "cond2")]
         self.history: list[Evaluation] = []
         self._cache: dict[bytes, Evaluation] = {}
+        self.screen_gap = math.inf  # the smallest gap of a screening comparison (evaluate_many)
 
     def design(self, z: np.ndarray) -> dict[str, float]:
         x = self.lower + np.clip(np.asarray(z, float), 0.0, 1.0) * (self.upper - self.lower)
@@ -304,11 +330,22 @@ class RobustProblem:
     def evaluate(self, z: np.ndarray) -> Evaluation:
         return self.evaluate_many([z])[0]
 
-    def evaluate_many(self, points: Sequence[np.ndarray]) -> list[Evaluation]:
+    def evaluate_many(self, points: Sequence[np.ndarray], screen: tuple[int, float] | None = None
+                      ) -> list[Evaluation]:
         """Each design's Evaluation (cached by point), as if evaluated one after another, but with
         the landings of every design of ``points`` made together: first the two conditions of those
         whose kinematics hold, then the tail set of those that also hold every two-condition
-        requirement (lazy), so that a generation keeps many workers busy."""
+        requirement (lazy), so that a generation keeps many workers busy.
+
+        ``screen`` = (mu, penalty > 0): a CMA-ES generation ranked by :func:`_fitness`, of which only
+        the mu best and the best feasible design matter. A design waiting for its tail set has a
+        fitness of at least its objective (the penalty only adds), so the waiting designs' tail
+        sets are landed in the order of their objectives, and only while a design's objective is
+        below the mu-th best fitness known in the generation or below the best feasible objective
+        so far: the others cannot be among the mu best nor the best feasible, and are left
+        *screened* (objective known, quantile NaN, ranked at their objective, not cached). The mu
+        best, their order and the best feasible design are exactly what landing every tail set
+        gives (tests/test_robust_search.py); the comparisons made are in :attr:`screen_gap`."""
         zs = [np.clip(np.asarray(z, float), 0.0, 1.0) for z in points]
         new = list(dict.fromkeys(z.tobytes() for z in zs if z.tobytes() not in self._cache))
         states = {key: self._start(np.frombuffer(key)) for key in new}
@@ -317,18 +354,69 @@ class RobustProblem:
             for key, (cond1, cond2) in zip(waiting, self.lander.many([(states[k]["design"], self.named) for k in waiting])):
                 self._after_conditions(states[key], cond1, cond2)
             waiting = [k for k in waiting if states[k]["result"] is None]
-            for key, tail in zip(waiting, self.lander.many([(states[k]["design"], self.tail_conditions)
-                                                            for k in waiting])):
-                self._finish(states[key], states[key]["cond1"], states[key]["cond2"], tail)
+            if screen is not None:
+                self._screened_tails(zs, states, waiting, *screen)
+            else:
+                self._tails(states, waiting)
         else:
             waiting = [k for k in new if states[k]["result"] is None]
             requests = [(states[k]["design"], self.named + self.tail_conditions) for k in waiting]
             for key, records in zip(waiting, self.lander.many(requests)):
                 self._finish(states[key], records[0], records[1], records[2:])
         for key in new:  # in the order asked, as the one-by-one evaluation had them
-            self._cache[key] = states[key]["result"]
-            self.history.append(states[key]["result"])
-        return [self._cache[z.tobytes()] for z in zs]
+            result = states[key]["result"]
+            if not states[key].get("screened"):
+                self._cache[key] = result
+            self.history.append(result)
+        return [self._cache.get(z.tobytes()) or states[z.tobytes()]["result"] for z in zs]
+
+    def _tails(self, states: dict, keys: list) -> None:
+        for key, tail in zip(keys, self.lander.many([(states[k]["design"], self.tail_conditions) for k in keys])):
+            self._finish(states[key], states[key]["cond1"], states[key]["cond2"], tail)
+
+    def _screened_tails(self, zs: list, states: dict, waiting: list, mu: int, penalty: float) -> None:
+        """The tail sets of ``waiting`` landed as :meth:`evaluate_many` says for ``screen``."""
+        def known() -> list[float]:  # the generation's fitness values known exactly, one per point asked
+            out = []
+            for z in zs:
+                key = z.tobytes()
+                e = self._cache.get(key) or states[key]["result"]
+                if e is not None and not states.get(key, {}).get("screened"):
+                    out.append(_fitness(e, penalty))
+            return sorted(out)
+
+        def best_feasible() -> float:
+            finished = [states[k]["result"] for k in states if states[k]["result"] is not None]
+            return min([e.objective for e in self.history + finished if e.feasible], default=math.inf)
+
+        def compared(*gaps: float) -> None:  # a choice of the screening: how far it was from going the other way
+            self.screen_gap = min([self.screen_gap] + [abs(g) for g in gaps if math.isfinite(g)])
+
+        pending = sorted(waiting, key=lambda k: (states[k]["objective"], waiting.index(k)))
+        while pending:
+            values, floor = known(), best_feasible()
+            bound = values[mu - 1] if len(values) >= mu else math.inf
+            need = [k for k in pending if states[k]["objective"] < bound or states[k]["objective"] < floor]
+            for k in pending:
+                compared(states[k]["objective"] - bound, states[k]["objective"] - floor)
+            if not math.isfinite(bound):  # fewer than mu known: the least objectives first
+                need = [k for k in pending if states[k]["objective"] < floor]
+                first = max(mu - len(values), 1)
+                if first < len(pending):
+                    compared(states[pending[first]]["objective"] - states[pending[first - 1]]["objective"])
+                need = list(dict.fromkeys(pending[:first] + need))
+            if not need:
+                break
+            self._tails(states, need)
+            pending = [k for k in pending if k not in need]
+        for key in pending:
+            state = states[key]
+            constraints = {"valid": 1.0, **state["kinematics"], "tail_quantile": math.nan,
+                           **self._condition_constraints(state["cond1"], state["cond2"])}
+            state["screened"] = True
+            state["result"] = Evaluation(state["z"].tolist(), state["design"], state["objective"], constraints,
+                                         _a_max(state["cond1"]), float(state["geo"].l_max), math.nan,
+                                         {"cond1": state["cond1"], "cond2": state["cond2"]})
 
     def _start(self, z: np.ndarray) -> dict:
         """A design's kinematics; its Evaluation already when they rule it out."""
@@ -355,6 +443,7 @@ class RobustProblem:
         """The two conditions landed: the Evaluation when they break a requirement (ranked by these
         violations alone, _fitness), else the state waits for its tail set."""
         state["cond1"], state["cond2"] = cond1, cond2
+        state["objective"] = self._objective(state, _a_max(cond1))
         conditions = self._condition_constraints(cond1, cond2)
         if min(conditions.values()) < 0.0:
             a_max = _a_max(cond1)
@@ -497,27 +586,30 @@ def robust_search(cfg: Config, start: Mapping[str, float], baseline: Mapping[str
     say = log or (lambda message: None)
     conditions = search_conditions(cfg, settings)
     store = LandingMemo(memo)
-    planned = settings.rounds * (2 * settings.landings + settings.max_evals * (settings.tail_set + 2))
+    planned = (settings.rounds + 1) * settings.landings + sum(
+        evals * (tail_set + 2) for tail_set, _, evals in map(settings.sizes, range(1, settings.rounds + 1)))
     lander = Lander(cfg, land, store, progress, planned, land_many)
     rounds: list[SearchRound] = []
     design, result_eval, stop = dict(start), None, "rounds used up"
     previous = None  # the last round's best objective
     try:
         for r in range(1, settings.rounds + 1):
+            tail_set, tail_size, evals = settings.sizes(r)
             margins = _margins(lander, cfg, design, conditions)
             order = np.argsort(margins, kind="stable")
-            tail = sorted(int(i) for i in order[:settings.tail_set])
+            tail = sorted(int(i) for i in order[:tail_set])
             start_q = tail_quantile(margins[order[:settings.tail]], len(conditions), p, settings.tail_fit)
             name = "CMA-ES" if settings.method == "cma" else "COBYLA"
             say(f"  search round {r}: start design's margin quantile {start_q:+.4f} on {len(conditions)} "
-                f"touchdowns ({int(np.sum(margins < 0))} fail); {name} on its {settings.tail_set} worst")
+                f"touchdowns ({int(np.sum(margins < 0))} fail); {name} on its {tail_set} worst, "
+                f"the tail fitted to {tail_size}")
             problem = RobustProblem(cfg, lander, [conditions[i] for i in tail], len(conditions), p, baseline,
-                                    settings.length_weight, tradeoff, settings.tail_fit, settings.tail,
+                                    settings.length_weight, tradeoff, settings.tail_fit, tail_size,
                                     lazy=settings.method == "cma")
-            gap = _membership_gap(margins, settings.tail_set)
+            gap = _membership_gap(margins, tail_set)
             if settings.method == "cma":
                 message, cma_gap = _cma(problem, problem.scaled(design), settings, settings.sigma / 2 ** (r - 1), r,
-                                        say)
+                                        say, evals)
                 gap = min(gap, cma_gap)
             else:
                 message = _cobyla(problem, problem.scaled(design), settings)
@@ -597,7 +689,7 @@ def _tier_distance(evaluation: Evaluation) -> float:
 
 
 def _cma(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings, sigma: float, round_: int,
-         say: Callable[[str], None]) -> tuple[str, float]:
+         say: Callable[[str], None], max_evals: int) -> tuple[str, float]:
     """The rank-based CMA-ES (:mod:`.cmaes`) from ``z0`` with step ``sigma`` in the scaled design
     space, within ``max_evals`` designs (whole generations), its generator seeded by ``cma_seed``
     and the round. Returns its message and the smallest gap between two fitness values it ranked."""
@@ -606,8 +698,11 @@ def _cma(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings, sigma
     # cannot change its rank through its tier; the start counts only when it can be chosen
     tiers = [_tier_distance(first)] if first.feasible else []
 
+    popsize = settings.popsize or cmaes.default_popsize(len(z0))
+    screen = (popsize // 2, settings.penalty) if settings.screen and settings.penalty > 0 and problem.lazy else None
+
     def fitness(points: np.ndarray) -> list[float]:
-        evaluations = problem.evaluate_many(list(points))  # a generation's landings as one batch
+        evaluations = problem.evaluate_many(list(points), screen)  # a generation's landings as one batch
         tiers.extend(_tier_distance(e) for e in evaluations)
         return [_fitness(e, settings.penalty) for e in evaluations]
 
@@ -617,11 +712,10 @@ def _cma(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings, sigma
             say(f"    generation {generation}: step {step:.3g}; best feasible a_max "
                 + (f"{found.a_max:.3f} m/s^2, L_max {found.l_max:.4f} m" if found else "none yet"))
 
-    popsize = settings.popsize or cmaes.default_popsize(len(z0))
-    result = cmaes.minimize(fitness, z0, sigma, max_evals=max(settings.max_evals - 1, 0),
+    result = cmaes.minimize(fitness, z0, sigma, max_evals=max(max_evals - 1, 0),
                             seed=settings.cma_seed * 1000 + round_, popsize=popsize, callback=progress)
     return (f"CMA-ES: {result.generations} generations of {popsize}, sigma {sigma:g}",
-            min([result.tie_gap] + [2.0 * d for d in tiers]))
+            min([result.tie_gap, problem.screen_gap] + [2.0 * d for d in tiers]))
 
 
 def _cobyla(problem: RobustProblem, z0: np.ndarray, settings: SearchSettings) -> str:

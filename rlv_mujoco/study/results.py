@@ -493,7 +493,7 @@ class RobustSettings:
 
 ROBUST_FULL = RobustSettings()
 ROBUST_QUICK = RobustSettings(starts=("baseline",), search=SearchSettings(landings=120, tail=8, tail_set=12, max_evals=12, rounds=1,
-                                                    rhobeg=0.1, rhoend=0.02),
+                                                                         rhobeg=0.1, rhoend=0.02, schedule=()),
                               acceptance_samples=200, compare_samples=200, tightenings=0, subset_samples=50)
 
 

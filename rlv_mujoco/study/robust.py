@@ -19,7 +19,8 @@ real landings:
    default; "two-condition" adds the two-condition optimum); the best design found over the starts.
 3. ONE Monte Carlo of ``acceptance_samples`` landings of a seed the search never used
    (``acceptance_seed``) accepts or refuses it. A refused design is searched again from itself
-   with p_d divided by ``tighten`` (at most ``tightenings`` times), each new design judged by its
+   with p_d divided by ``tighten`` (at most ``tightenings`` times): one round at the full fidelity
+   with the step of the search's last round (:func:`continuation`), each new design judged by its
    own fresh acceptance seed (``acceptance_seed + k``).
 4. P(fail) estimated, not only bounded: subset simulation (:mod:`rlv_mujoco.robust.rare`) of the
    final design and of the baseline, with its coefficient of variation, beside the plain Monte
@@ -40,6 +41,7 @@ types live in study.results; its figures are drawn by study.report.draw_robust_f
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Mapping
@@ -58,7 +60,7 @@ from ..parallel import check_workers, default_workers
 from ..progress import Phases, no_phases
 from ..robust import MonteCarloResult, land_conditions, land_designs, run_montecarlo
 from ..robust.rare import RARE_VERSION, design_failure_probability
-from ..robust.search import SEARCH_VERSION, Evaluation, TradeOff, robust_search
+from ..robust.search import SEARCH_VERSION, Evaluation, SearchSettings, TradeOff, robust_search
 from ..robust.stats import acceptance_count, design_probability
 from .directory import StudyDir, digest
 from .results import (
@@ -154,16 +156,18 @@ class RobustStage:
 
     # -- the steps --------------------------------------------------------------------------------
 
-    def search(self, name: str, design: Mapping[str, float], baseline: Mapping[str, float], p: float) -> SearchStep:
+    def search(self, name: str, design: Mapping[str, float], baseline: Mapping[str, float], p: float,
+               settings=None) -> SearchStep:
         tradeoff = held_tradeoff(self.cfg)
+        settings = settings or self.robust.search
         label = name if p == self._p_design else f"{name}_p{p:.3g}"
         inputs = {"config": self.cfg.digest(), "start": dict(design), "baseline": dict(baseline), "p": p,
-                  "settings": self.robust.search.to_dict(), "version": SEARCH_VERSION}
+                  "settings": settings.to_dict(), "version": SEARCH_VERSION}
 
         def compute() -> SearchStep:
             self.say(f"robust search from the {name} design, holding P(fail) {100 * p:.3g} %")
             result = robust_search(self.cfg, design, baseline, p, land=self.land, land_many=self.land_many,
-                                   settings=self.robust.search,
+                                   settings=settings,
                                    tradeoff=tradeoff, memo=self.root / f"search_{label}.sqlite", log=self.say,
                                    progress=self.phases(f"search from {name} (P(fail) {100 * p:.3g} %)", "landings"))
             self.count("search", result.landings)
@@ -228,10 +232,11 @@ class RobustStage:
         why it stopped and the final design's evaluation (None: no design)."""
         p, designs = self._p_design, self.starts(start)
         attempts, searches, best = [], [], None
+        settings = self.robust.search
         for k in range(self.robust.tightenings + 1):
             found = []
             for name, design in designs.items():
-                step = self.search(name, design, baseline, p)
+                step = self.search(name, design, baseline, p, settings)
                 searches.append(StartSearch(start=name, p_design=p, result=step.result))
                 if step.result.evaluation is not None:
                     found.append((step.result.evaluation.objective, name, step.result.evaluation))
@@ -246,9 +251,18 @@ class RobustStage:
             if mc.meets_target:
                 return attempts, searches, "accepted", best
             p, designs = p / self.robust.tighten, {f"refused{k + 1}": dict(best.design)}
+            settings = continuation(self.robust.search)
             if k < self.robust.tightenings:
                 self.say(f"  refused ({mc.failures} of {mc.samples} fail): searching again for P(fail) {100 * p:.3g} %")
         return attempts, searches, "refused", best
+
+
+def continuation(settings: SearchSettings) -> SearchSettings:
+    """The search of a refused design (module docstring, step 3): it starts beside the answer, so one
+    round at the full fidelity (the last sizes) and the step the search's last round had, not a
+    search from scratch."""
+    return dataclasses.replace(settings, rounds=1, schedule=(),
+                               sigma=settings.sigma / 2 ** (settings.rounds - 1))
 
 
 def _summary(label: str, start: OptimizeStudy, mc) -> DesignSummary:
