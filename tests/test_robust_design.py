@@ -145,3 +145,13 @@ def test_robust_settings_are_checked():
             RobustSettings(**{name: value})
     with pytest.raises(RlvError, match="robust.acceptance_seed"):  # a tightening's seed is the search's
         RobustSettings(search=SearchSettings(seed=4), acceptance_seed=3, tightenings=1)
+
+
+def test_a_refused_design_is_searched_again_by_one_round_at_the_last_step():
+    """continuation (docs/robust.md, Acceptance): one round, the last round's sizes, the step the
+    search's last round had (four rounds from 0.25: 0.25 / 2^3), everything else as searched."""
+    from rlv_mujoco.study.robust import continuation
+    searched = SearchSettings(rounds=4, sigma=0.25, schedule=[[20, 12, 200]], tail_set=60, tail=40, max_evals=150)
+    again = continuation(searched)
+    assert (again.rounds, again.sigma, again.schedule) == (1, 0.03125, ())
+    assert again.sizes(1) == (60, 40, 150) and again.seed == searched.seed and again.landings == searched.landings

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.stats import genpareto
 
-from rlv_mujoco.config import CONDITION_DIMENSIONS, design_vector, with_overrides
+from rlv_mujoco.config import CONDITION_DIMENSIONS, apply_design, design_vector, with_overrides
 from rlv_mujoco.errors import RlvError
 from rlv_mujoco.robust.dispersion import sample_points
 from rlv_mujoco.robust.search import FAILED_MARGIN, SearchSettings, landing_margin, robust_search
@@ -249,7 +249,7 @@ def test_screening_lands_fewer_tail_sets_and_changes_no_choice(reference_cfg):
     baseline = {"a_max": 30.0, "l_max": 4.0875, "s_max_cond1": 0.126, "s_max_cond2": 0.160, "c_min_cond2": 0.89}
     runs = {flag: robust_search(cfg, design_vector(cfg), baseline, 0.001, land=_two_variable_land,
                                 settings=SearchSettings(landings=1000, tail=40, tail_set=80, max_evals=40, rounds=3,
-                                                        sigma=0.25, screen=flag)) for flag in (False, True)}
+                                                        sigma=0.25, screen=flag, schedule=())) for flag in (False, True)}
     full, screened = runs[False], runs[True]
     assert [r.best.design for r in screened.rounds] == [r.best.design for r in full.rounds]
     assert screened.design == full.design and [r.evaluations for r in screened.rounds] == [
@@ -269,3 +269,26 @@ def test_screening_lands_fewer_tail_sets_and_changes_no_choice(reference_cfg):
     assert screened.landings == full.landings - 80 * skipped
     with pytest.raises(RlvError, match="robust.screen"):
         SearchSettings(screen=1)
+
+
+def test_the_schedule_sizes_each_round_and_the_whole_set_judges_every_round_alike(reference_cfg):
+    """search.schedule: round 1 judges its designs on its 20 worst touchdowns with the tail fitted
+    to 12, round 2 on the settings' 80 with 40; each round's best is judged on all the touchdowns
+    with the tail fitted to 40 whatever its round's sizes (one estimate for every round)."""
+    from rlv_mujoco.robust.search import search_conditions
+    cfg = with_overrides(reference_cfg, {"design_space": {"p0": [2.5e6, 5.0e6], "orifice_comp": [5.0e-5, 1.2e-4]}})
+    baseline = {"a_max": 30.0, "l_max": 4.0875, "s_max_cond1": 0.126, "s_max_cond2": 0.160, "c_min_cond2": 0.89}
+    settings = SearchSettings(landings=1000, tail=40, tail_set=80, max_evals=30, rounds=2, sigma=0.25,
+                              schedule=[[20, 12, 40]], restart_gain=0.0)
+    assert settings.sizes(1) == (20, 12, 40) and settings.sizes(2) == (80, 40, 30)
+    run = robust_search(cfg, design_vector(cfg), baseline, 0.001, land=_two_variable_land, settings=settings)
+    assert [len(r.tail) for r in run.rounds] == [20, 80]
+    assert run.rounds[0].evaluations > run.rounds[1].evaluations  # 40 designs against 30 (whole generations)
+    conditions = search_conditions(cfg, settings)
+    for r in run.rounds:
+        margins = np.sort([landing_margin(x, cfg.requirements)
+                           for x in _two_variable_land(apply_design(cfg, r.best.design), conditions)])
+        assert r.full_quantile == pytest.approx(tail_quantile(margins[:40], 1000, 0.001), abs=1e-12)
+    for bad in ([[10, 12, 40]], [[20, 12]], [[20, 2, 40]], [[2000, 12, 40]], "x"):
+        with pytest.raises(RlvError, match="robust.schedule"):
+            SearchSettings(schedule=bad)

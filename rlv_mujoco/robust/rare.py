@@ -27,7 +27,8 @@ import numpy as np
 
 from ..config import design_vector
 from .dispersion import DEFAULT_DURATION, as_conditions, to_physical
-from .search import Lander, LandingMemo, landing_margin
+from .memo import Lander, LandingMemo
+from .search import landing_margin
 
 #: The estimator's version, in every cache key of its results.
 RARE_VERSION = 1
@@ -145,7 +146,7 @@ def design_failure_probability(cfg, land: Callable, *, samples: int = 1000, seed
     subset simulation on real landings: the margin is :func:`~.search.landing_margin`, the
     touchdowns :func:`~.dispersion.to_physical` of the chains' u. ``land(cfg, conditions)`` lands
     a batch (e.g. :func:`~.montecarlo.land_conditions` on a pool); ``memo`` a
-    :class:`~.search.LandingMemo` path, so an interrupted estimate replays its landings. Returns the
+    :class:`~.memo.LandingMemo` path, so an interrupted estimate replays its landings. Returns the
     result and the landings actually made."""
     if cfg.dispersion is None:
         raise ValueError("design_failure_probability: the config has no [dispersion]")

@@ -8,8 +8,9 @@ negative when broken) is smooth in the design for a fixed touchdown. So the sear
 1. draws one fixed set of ``landings`` touchdowns from ``seed`` (common random numbers: every
    design is judged on the same touchdowns, so differences between designs are not noise);
 2. lands the current design on all of them and keeps the ``tail_set`` touchdowns with the
-   smallest margins (the round's tail set: twice the ``tail`` a fit needs, so that a design the
-   search moves to finds its own worst among them);
+   smallest margins (the round's tail set: more than the ``tail`` a fit needs, so that a design
+   the search moves to finds its own worst among them; ``schedule`` gives the first rounds
+   smaller sizes: coarse rounds that move far for few landings, then the fine ones);
 3. estimates the design probability's quantile of the margin from a design's ``tail`` worst
    landings in the set (:func:`tail_quantile`:
    a generalised Pareto tail fitted by probability-weighted moments over the tail set's largest
@@ -18,13 +19,16 @@ negative when broken) is smooth in the design for a fixed touchdown. So the sear
    that quantile >= 0, every two-condition requirement, L_max not above the baseline's and, when
    asked, the paper's trade-off (strokes not above the baseline's, c_min down at most a share):
    a rank-based CMA-ES (:mod:`.cmaes`; a design short only of the quantile ranked beside the
-   feasible ones by an exact L1 penalty, ``penalty``), or COBYLA for comparison, in the design
-   space scaled to [0, 1], on real landings of cond1, cond2 and the tail set;
+   feasible ones by an exact L1 penalty, ``penalty``; a design that cannot be selected is not
+   landed on the tail set, ``screen``, :meth:`RobustProblem.evaluate_many`), or COBYLA for
+   comparison, in the design space scaled to [0, 1], on real landings of cond1, cond2 and the
+   tail set;
 4. lands the round's best design on the whole set again, and the next round (a fresh CMA-ES,
    half the step) starts from it with its own tail set; the rounds stop early only when that
-   design has settled (its own quantile on the whole set within ``settle_tolerance`` above 0)
-   and the round improved the objective by less than ``restart_gain``. The answer is the best
-   design of the rounds whose own quantile on the whole set meets the requirement.
+   design has settled (its own quantile on the whole set, fitted to ``tail`` landings in every
+   round, within ``settle_tolerance`` above 0) and the round improved the objective by less than
+   ``restart_gain``. The answer is the best design of the rounds whose own quantile on the whole
+   set meets the requirement.
 
 Every landing of the search is memoised in a SQLite file on the design's and the touchdowns'
 digest, so an interrupted search replays what it had (COBYLA is deterministic) and loses nothing.
@@ -34,10 +38,7 @@ The library prints nothing: pass ``log``.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
-import sqlite3
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,13 +53,12 @@ from ..errors import RlvError
 from ..geometry import geometry
 from . import cmaes
 from .dispersion import DEFAULT_DURATION, as_conditions, sample_points
+from .memo import Lander, LandingMemo
 from .tail import TAILS, tail_quantile
 from .verdict import REQUIREMENTS, failure_modes
 
 #: The search's version, in every cache key of its results: raise it with any change that moves them.
 SEARCH_VERSION = 5
-#: The landing memo's version, in every memo key: raise it with any change of what a landing records.
-MEMO_VERSION = 3
 #: The margin given to a landing that tipped, or whose run cannot be trusted: a full failure.
 FAILED_MARGIN = -1.0
 
@@ -98,11 +98,15 @@ class SearchSettings:
     of stroke); ``penalty``: 0 ranks a design that breaks only the quantile
     after every feasible one (tiers, :func:`_fitness`), w > 0 ranks it beside them by its
     objective + w x the quantile's violation (an exact L1 penalty when w is above the
-    constraint's Lagrange multiplier: the same optimum, approached from both sides)."""
+    constraint's Lagrange multiplier: the same optimum, approached from both sides);
+    ``schedule``: [tail_set, tail, max_evals] of the first rounds (CMA-ES), the later rounds
+    taking ``tail_set``, ``tail`` and ``max_evals``; ``screen``: leave a design that cannot be
+    among a generation's selected nor the best feasible unlanded on its tail set (only with
+    ``penalty`` > 0: it changes no choice, docs/robust.md)."""
 
     landings: int = 1000
     tail: int = 40
-    tail_set: int = 60
+    tail_set: int = 80
     seed: int = 1
     max_evals: int = 150
     restart_gain: float = 1e-3
@@ -117,7 +121,7 @@ class SearchSettings:
     popsize: int = 0
     cma_seed: int = 1
     penalty: float = 3.0
-    schedule: tuple = ((20, 12, 200), (40, 24, 150))
+    schedule: tuple = ()
     screen: bool = True
 
     def __post_init__(self):
@@ -215,90 +219,8 @@ class Evaluation:
         return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data})
 
 
-def _digest(value: Any) -> str:
-    return hashlib.sha256(json.dumps(value, sort_keys=True, default=float).encode()).hexdigest()[:16]
-
-
-class LandingMemo:
-    """Landings already made, on disk (SQLite): key -> the records' responses (JSON) with a digest
-    of that JSON, checked on every read, so a row edited by hand (or a store of another layout) is
-    landed again rather than trusted. A search replays from it after an interruption; ``path``
-    None keeps it in memory."""
-
-    def __init__(self, path: str | Path | None):
-        self.db = sqlite3.connect(":memory:" if path is None else str(path))
-        columns = [row[1] for row in self.db.execute("PRAGMA table_info(landings)")]
-        if columns and "digest" not in columns:  # an older memo: nothing in it can be checked
-            self.db.execute("DROP TABLE landings")
-        self.db.execute("CREATE TABLE IF NOT EXISTS landings (key TEXT PRIMARY KEY, value TEXT NOT NULL, "
-                        "digest TEXT NOT NULL)")
-        self.db.commit()
-
-    @staticmethod
-    def _digest(text: str) -> str:
-        return hashlib.sha256(text.encode()).hexdigest()
-
-    def get(self, key: str) -> list[dict] | None:
-        row = self.db.execute("SELECT value, digest FROM landings WHERE key = ?", (key,)).fetchone()
-        if row is None or self._digest(row[0]) != row[1]:
-            return None
-        return json.loads(row[0])
-
-    def put(self, key: str, records: list[dict]) -> None:
-        text = json.dumps(records)
-        self.db.execute("INSERT OR REPLACE INTO landings VALUES (?, ?, ?)", (key, text, self._digest(text)))
-        self.db.commit()
-
-    def close(self) -> None:
-        self.db.close()
-
-
-#: The responses kept of each landing in the memo and the evaluations.
-KEPT = ("a_max", "f_max", "s_max", "c_min", "tilt_max_deg", "stable", "outcome", "error", "energy_error")
-
-
 def _a_max(record: Mapping[str, Any]) -> float:
     return float(record["a_max"]) if record.get("a_max") is not None else math.inf
-
-
-def _kept(record: Mapping[str, Any]) -> dict:
-    return {k: record.get(k) for k in KEPT}
-
-
-class Lander:
-    """Lands designs in condition dicts, memoised: through ``land_many([(cfg, conditions), ...])``
-    (several designs as one batch of work) when given, else ``land(cfg, conditions)`` per design."""
-
-    def __init__(self, cfg: Config, land: Callable[[Config, list[dict]], list[dict]], memo: LandingMemo,
-                 progress: Callable[[int, int], None] | None = None, planned: int = 0,
-                 land_many: Callable[[list[tuple[Config, list[dict]]]], list[list[dict]]] | None = None):
-        self.cfg, self.land, self.memo, self.land_many = cfg, land, memo, land_many
-        self.count = 0  # landings actually made (not replayed)
-        self.progress, self.planned = progress, planned  # progress(landings made, at most planned)
-
-    def _key(self, design: Mapping[str, float], conditions: list[dict]) -> str:
-        return _digest({"version": MEMO_VERSION, "config": self.cfg.digest(), "design": dict(design),
-                        "conditions": [{k: v for k, v in c.items() if k not in ("name", "source")} for c in conditions]})
-
-    def __call__(self, design: Mapping[str, float], conditions: list[dict]) -> list[dict]:
-        return self.many([(design, conditions)])[0]
-
-    def many(self, requests: list[tuple[Mapping[str, float], list[dict]]]) -> list[list[dict]]:
-        """Each ``(design, conditions)``'s records: replayed from the memo, the rest landed at once."""
-        keys = [self._key(design, conditions) for design, conditions in requests]
-        out = [self.memo.get(key) for key in keys]
-        todo = list(dict.fromkeys(i for i, got in enumerate(out) if got is None))
-        todo = [i for i in todo if keys.index(keys[i]) == i]  # a request asked twice is landed once
-        if todo:
-            asked = [(apply_design(self.cfg, requests[i][0]), requests[i][1]) for i in todo]
-            landed = self.land_many(asked) if self.land_many is not None else [self.land(c, k) for c, k in asked]
-            for i, records in zip(todo, landed):
-                out[i] = [_kept(r) for r in records]
-                self.count += len(out[i])
-                self.memo.put(keys[i], out[i])
-            if self.progress is not None:
-                self.progress(self.count, max(self.count, self.planned))
-        return [out[keys.index(key)] for key in keys]
 
 
 class RobustProblem:
