@@ -172,11 +172,18 @@ def run_designs(
     returns each request's :func:`run_conditions` records, in order. One batch keeps every worker
     of a cluster busy where a design's own few landings would not (the robust search lands a whole
     generation of designs at once)."""
-    pairs = []
+    pairs, checked = [], set()
     for cfg, conditions in requests:
+        raw = dict(cfg.raw)
         for c in conditions:  # checked here, with the field named, rather than in every worker
-            config_from_dict(cfg.raw, {f"conditions.{_RUN_CONDITION}": _condition_table(dict(c))})
-            pairs.append((dict(cfg.raw), dict(c)))
+            table = _condition_table(dict(c))
+            key = tuple(table.items())
+            if key not in checked:  # once a batch: the designs share their touchdowns, and each
+                # request's config is already valid (apply_design builds it), so a condition
+                # valid with one of them is valid with all (a check costs about 7 ms, a landing 50)
+                config_from_dict(cfg.raw, {f"conditions.{_RUN_CONDITION}": table})
+                checked.add(key)
+            pairs.append((raw, dict(c)))
     records: list[dict | None] = [None] * len(pairs)
     with executing(executor, workers, None, load_compiled_laws) as run:
         size = max(1, min(8, len(pairs) // (4 * run.slots)))
