@@ -144,6 +144,25 @@ def test_run_conditions_in_two_processes(reference_cfg):
     assert records[0]["a_max"] < records[1]["a_max"]
 
 
+def test_run_designs_lands_each_design_as_run_conditions_does_and_names_a_bad_condition(reference_cfg):
+    """run_designs checks each distinct condition once a batch (the designs share their
+    touchdowns); every design's records are still its own, in order, and a bad condition is
+    refused before any landing, naming the field."""
+    from rlv_mujoco.conditions import run_designs
+    from rlv_mujoco.config import apply_design
+    conds = [{n: 0.0 for n in CONDITION_DIMENSIONS} | {"friction_scale": 1.0, "v_vertical": v, "duration": 0.2,
+                                                       "name": f"v{v}"} for v in (2.5, 3.5)]
+    soft = apply_design(reference_cfg, {"p0": 3.0e6})
+    out = run_designs([(reference_cfg, conds), (soft, conds)])
+    assert [[r["name"] for r in records] for records in out] == [["v2.5", "v3.5"], ["v2.5", "v3.5"]]
+    for cfg, records in zip((reference_cfg, soft), out):
+        direct = run_conditions(cfg, conds)
+        assert [r["a_max"] for r in records] == [r["a_max"] for r in direct]
+    assert out[1][1]["a_max"] != out[0][1]["a_max"]  # each design landed as itself
+    with pytest.raises(RlvError, match="v_vertical"):
+        run_designs([(reference_cfg, conds), (soft, [conds[0] | {"v_vertical": -1.0}])])
+
+
 def test_failed_run_is_kept_with_its_reason(reference_cfg):
     # A timestep far too coarse for the contact stiffness: the run fails, the sweep goes on.
     cond = {n: 0.0 for n in CONDITION_DIMENSIONS} | {"friction_scale": 1.0, "v_vertical": 3.0, "duration": 0.2, "name": "x"}

@@ -69,7 +69,7 @@ from .results import (
 )
 from .steps import optimize_study
 
-__all__ = ["RobustStage", "robust_design", "held_tradeoff", "design_index", "write_design_file",
+__all__ = ["RobustStage", "robust_design", "held_tradeoff", "continuation", "design_index", "write_design_file",
            "stage_montecarlos", "comparison_rows"]
 
 
