@@ -180,7 +180,8 @@ def run_designs(
             key = tuple(table.items())
             if key not in checked:  # once a batch: the designs share their touchdowns, and each
                 # request's config is already valid (apply_design builds it), so a condition
-                # valid with one of them is valid with all (a check costs about 7 ms, a landing 50)
+                # valid with one of them is valid with all (a check is about 0.7 ms of the
+                # driver's CPU, a pin landing 24 ms of a worker's: measured 2026-12-21)
                 config_from_dict(cfg.raw, {f"conditions.{_RUN_CONDITION}": table})
                 checked.add(key)
             pairs.append((raw, dict(c)))
