@@ -35,7 +35,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from scipy.stats import qmc
 
-from .config import CONDITION_DIMENSIONS, Config, ConditionSpace, config_from_dict
+from .config import CONDITION_DIMENSIONS, Config, ConditionSpace, check_touchdown, config_from_dict
 from .errors import ConfigError, RlvError, whole_number
 from .landing import load_compiled_laws, simulate
 from .execution import Executor, executing
@@ -179,10 +179,9 @@ def run_designs(
             table = _condition_table(dict(c))
             key = tuple(table.items())
             if key not in checked:  # once a batch: the designs share their touchdowns, and each
-                # request's config is already valid (apply_design builds it), so a condition
-                # valid with one of them is valid with all (a check is about 0.7 ms of the
-                # driver's CPU, a pin landing 24 ms of a worker's: measured 2026-12-21)
-                config_from_dict(cfg.raw, {f"conditions.{_RUN_CONDITION}": table})
+                # request's config is already valid (apply_design builds it), so only the
+                # condition's own table is checked
+                check_touchdown(f"conditions.{_RUN_CONDITION}", table)
                 checked.add(key)
             pairs.append((raw, dict(c)))
     records: list[dict | None] = [None] * len(pairs)
@@ -219,8 +218,10 @@ def run_conditions(
     """
     check_workers(workers)
     conditions = [dict(c) for c in conditions]
-    for c in conditions:  # fail here, with the field named, rather than in every worker
-        config_from_dict(cfg.raw, {f"conditions.{_RUN_CONDITION}": _condition_table(c)})
+    for c in conditions:  # fail here, with the field named, rather than in every worker; cfg is
+        # already a valid config, so only the condition's own table is checked (building the whole
+        # config for each was most of a search's driver CPU: BENCHMARKS.md, robust stage)
+        check_touchdown(f"conditions.{_RUN_CONDITION}", _condition_table(c))
     total = len(conditions)
     records: list[dict | None] = [None] * total
     done = 0

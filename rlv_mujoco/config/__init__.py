@@ -24,7 +24,7 @@ from .design import (
     PROFILE_AREA_PREFIX, design_variable_path,
 )
 from .validation import (
-    ANGLE_DIMENSIONS, check_design_space_used, check_within_condition, footpad_reach_message,
+    ANGLE_DIMENSIONS, check_design_space_used, check_touchdown, check_within_condition, footpad_reach_message,
     footpad_reach_problem,
 )
 from .loading import (
@@ -37,7 +37,7 @@ __all__ = [
     "CONDITION_DIMENSIONS", "ConditionSpace", "DISTRIBUTIONS", "Marginal", "Dispersion",
     "GROUND_KINDS", "Ground", "PHYSICS_MODELS", "Physics", "Robust", "Config", "SECTIONS", "KeyDoc",
     "key_doc", "DROP_KEYS", "TableDecl", "TABLES", "PROFILE_AREA_PREFIX", "design_variable_path",
-    "ANGLE_DIMENSIONS", "check_design_space_used", "check_within_condition",
+    "ANGLE_DIMENSIONS", "check_design_space_used", "check_touchdown", "check_within_condition",
     "footpad_reach_message", "footpad_reach_problem", "parse_overrides", "load_config", "as_config",
     "config_from_dict", "with_overrides", "apply_design", "design_vector", "check_design_bounds",
 ]

@@ -138,6 +138,16 @@ def _section(name: str, cls: type, table: Any, *, partial_ok: bool = False) -> A
     return cls(**values)
 
 
+def check_touchdown(where: str, table: Any) -> Condition:
+    """A touchdown condition's table checked as a config's ``[conditions.*]`` table is (the same
+    errors, named ``where``), without building the config around it: what a batch of landings of
+    an already valid config needs to check of each of its conditions."""
+    cond = _section(where, Condition, dict(table) if isinstance(table, dict) else table)
+    if cond.pad_heights is not None or "v_vertical" not in table:
+        raise ConfigError(f"{where}: a touchdown needs v_vertical and no pad_heights")
+    return cond
+
+
 def _build(tree: dict) -> Config:
     if not isinstance(tree, dict):
         raise ConfigError("config: expected a TOML table")
