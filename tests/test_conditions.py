@@ -188,3 +188,19 @@ def test_tipping_boundary_small_grid(reference_cfg):
     assert boundary.critical_speed.tolist() == [8.0]
     assert boundary.monotone
     assert boundary.tilt_max_deg[0, 1] > reference_cfg.requirements.tipping_limit_deg
+
+
+def test_check_touchdown_refuses_what_the_config_refuses_with_the_same_words(reference_cfg):
+    """config.check_touchdown (what a batch of landings checks of each condition) against the
+    whole config's check of the same table under [conditions.x]: the same verdict and message."""
+    from rlv_mujoco.config import check_touchdown
+    good = {n: 0.0 for n in CONDITION_DIMENSIONS} | {"friction_scale": 1.0, "v_vertical": 3.0, "duration": 1.0}
+    bad = [good | {"v_vertical": -1.0}, good | {"duration": 0.0}, good | {"v_vertical": float("nan")},
+           good | {"slope_deg": 91.0}, good | {"friction_scale": -2.0}, good | {"wind": 1.0}]
+    assert check_touchdown("conditions.x", good).v_vertical == 3.0
+    for table in bad:
+        with pytest.raises(RlvError) as whole:
+            config_from_dict(reference_cfg.raw, {"conditions.x": table})
+        with pytest.raises(RlvError) as alone:
+            check_touchdown("conditions.x", table)
+        assert str(alone.value) == str(whole.value)
