@@ -115,6 +115,7 @@ def test_the_search_finds_the_least_p0_whose_stroke_quantile_holds(reference_cfg
     assert result.stop == "converged" and result.design is not None
     # progress: the landings made, rising to the search's own count, of the rounds' budget
     planned = (settings.rounds + 1) * settings.landings + settings.rounds * settings.max_evals * (settings.tail_set + 2)
+    assert counted[0] == (0, planned)  # counted from the start: the first batch is not "done before"
     assert counted[-1] == (result.landings, planned) and all(b[0] > a[0] for a, b in zip(counted, counted[1:]))
     exact = _exact_p0(cfg, p)
     # the fitted tail of 60 of 2000 landings: within 3 % of the exact quantile's p0

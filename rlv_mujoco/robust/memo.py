@@ -75,6 +75,8 @@ class Lander:
         self.cfg, self.land, self.memo, self.land_many = cfg, land, memo, land_many
         self.count = 0  # landings actually made (not replayed)
         self.progress, self.planned = progress, planned  # progress(landings made, at most planned)
+        if progress is not None:  # the phase starts now, before the first batch (not "done before")
+            progress(0, planned)
 
     def _key(self, design: Mapping[str, float], conditions: list[dict]) -> str:
         return _digest({"version": MEMO_VERSION, "config": self.cfg.digest(), "design": dict(design),
