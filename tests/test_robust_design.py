@@ -127,22 +127,18 @@ def test_the_command_prints_the_comparison(robust_study):
 def test_design_probability_gives_the_acceptance_its_power():
     from scipy.stats import binom, norm
 
-    beta, p = design_index(0.0027, RobustSettings(calibration=1.0))
+    beta, p = design_index(0.0027, RobustSettings())
     # 4000 fresh landings accept with at most 5 failures; designed so that happens 80 % of the time
     assert binom.cdf(5, 4000, p) == pytest.approx(0.8, rel=1e-9) and beta == pytest.approx(norm.isf(p))
     assert p == pytest.approx(0.000976, rel=1e-3)
-    beta, p = design_index(0.0027, RobustSettings(acceptance_samples=2000, calibration=1.0))  # at most 1 failure
+    beta, p = design_index(0.0027, RobustSettings(acceptance_samples=2000))  # at most 1 failure
     assert binom.cdf(1, 2000, p) == pytest.approx(0.8, rel=1e-9)
     assert design_index(0.0027, ROBUST_QUICK)[1] == pytest.approx(0.0027)
-    # the stage's default searches for that probability over its measured calibration
-    beta, p = design_index(0.0027, RobustSettings())
-    assert RobustSettings().calibration == 3.0
-    assert binom.cdf(5, 4000, 3.0 * p) == pytest.approx(0.8, rel=1e-9) and beta == pytest.approx(norm.isf(p))
 
 
 def test_robust_settings_are_checked():
     bad = (("power", 1.0), ("acceptance_samples", 0), ("acceptance_seed", 1),  # the search's seed
-           ("compare_seed", 3), ("tighten", 1.0), ("calibration", 0.5), ("calibration", True), ("subset_samples", 15), ("starts", ()),
+           ("compare_seed", 3), ("tighten", 1.0), ("subset_samples", 15), ("starts", ()),
            ("starts", ("baseline", "baseline")), ("starts", ("elsewhere",)), ("algorithm", "ga"))
     for name, value in bad:
         with pytest.raises(RlvError, match="robust."):

@@ -443,8 +443,6 @@ STARTS = ("baseline", "two-condition")
 class RobustSettings:
     """Sizes of the robust stage (module docstring). ``search``: the search's sizes; ``starts``:
     where it starts from; ``power``: the acceptance's power at the design probability;
-    ``calibration``: the search holds that probability divided by this, the factor by which its
-    fitted tail was measured to under-estimate the P(fail) of the design it ends on (docs/robust.md);
     ``tighten``/``tightenings``: how a refused design is searched again; ``subset_samples``: the
     subset simulation's landings per level (0: no estimate); ``algorithm``: the two-condition
     optimum's. The paper's trade-off is held when the config's [robust] asks for it."""
@@ -452,7 +450,6 @@ class RobustSettings:
     search: SearchSettings = SearchSettings()
     starts: tuple[str, ...] = ("baseline",)
     power: float = 0.8
-    calibration: float = 3.0
     acceptance_samples: int = 4000
     acceptance_seed: int = 3
     compare_samples: int = 2000
@@ -481,9 +478,6 @@ class RobustSettings:
                            "what the search never saw")
         if not 0.0 < self.power < 1.0:
             raise RlvError(f"robust.power: must be in (0, 1), got {self.power!r}")
-        if isinstance(self.calibration, bool) or not isinstance(self.calibration, (int, float)) \
-                or not 1.0 <= self.calibration <= 100.0:
-            raise RlvError(f"robust.calibration: must be a number in [1, 100], got {self.calibration!r}")
         if not self.tighten > 1.0:
             raise RlvError(f"robust.tighten: must be > 1, got {self.tighten!r}")
         if not self.starts or any(s not in STARTS for s in self.starts) or len(set(self.starts)) < len(self.starts):
@@ -500,8 +494,7 @@ class RobustSettings:
 ROBUST_FULL = RobustSettings()
 ROBUST_QUICK = RobustSettings(starts=("baseline",), search=SearchSettings(landings=120, tail=8, tail_set=12, max_evals=12, rounds=1,
                                                                          rhobeg=0.1, rhoend=0.02, schedule=()),
-                              acceptance_samples=200, compare_samples=200, tightenings=0, subset_samples=50,
-                              calibration=1.0)
+                              acceptance_samples=200, compare_samples=200, tightenings=0, subset_samples=50)
 
 
 # --- typed results ---------------------------------------------------------------------------------

@@ -11,9 +11,7 @@ real landings:
    landings whose one-sided 95 % bound meets the target; a design whose true P(fail) is the target
    itself passes that only 5 % of the time. So the search designs for the smaller P(fail) p_d that
    passes it with probability ``power`` (:func:`rlv_mujoco.robust.stats.design_probability`: 0.098 %
-   for 4000 landings, power 0.8 and a 0.27 % target), divided by ``calibration`` (3: the search's
-   fitted tail was measured to under-estimate the P(fail) of the design it ends on by 1.5-3 times,
-   docs/robust.md), so that the first searched design is the one accepted.
+   for 4000 landings, power 0.8 and a 0.27 % target).
 2. The search (:mod:`rlv_mujoco.robust.search`) on real landings over one fixed set of dispersed
    touchdowns (common random numbers, ``search.seed``), the constraint the p_d-quantile of the
    landing margin from a fitted generalised Pareto tail, a rank-based CMA-ES in rounds that
@@ -76,15 +74,12 @@ __all__ = ["RobustStage", "robust_design", "held_tradeoff", "continuation", "des
 
 
 def design_index(target: float, robust: RobustSettings) -> tuple[float, float]:
-    """(beta, design P(fail)) of the search (module docstring, step 1): the probability that gives
-    the acceptance test its power, or, when ``acceptance_samples`` are too few to show the target
-    at all (a quick smoke run), the target itself; divided by ``robust.calibration``. beta =
-    Phi^-1(1 - p) is reported for comparison with FORM."""
+    """(beta, design P(fail)) of the search (module docstring, step 1): from the acceptance
+    test's power, or, when ``acceptance_samples`` are too few to show the target at all (a quick
+    smoke run), the target itself. beta = Phi^-1(1 - p_d) is reported for comparison with FORM."""
     if acceptance_count(target, robust.acceptance_samples) < 0:
-        p_design = float(target)
-    else:
-        p_design = design_probability(target, robust.acceptance_samples, robust.power)
-    p_design /= robust.calibration
+        return float(norm.isf(target)), float(target)
+    p_design = design_probability(target, robust.acceptance_samples, robust.power)
     return float(norm.isf(p_design)), float(p_design)
 
 
